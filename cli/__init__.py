@@ -1,0 +1,1 @@
+"""The ``landing-jax`` command line (typer)."""

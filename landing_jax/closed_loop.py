@@ -1,0 +1,421 @@
+"""The closed loop: plant, vessel, wind filters and controllers as one augmented state.
+
+``vector_field(settings)`` returns ``f(t, y, args) -> (dy, diagnostics)`` (diffrax's signature plus
+an auxiliary output). ``rollout`` advances one sample with fixed-step RK4 under ``lax.scan``,
+switches from RPC to RAC in mission mode, detects touchdown by the interpolated crossing of
+``z_touchdown`` (MODEL_NOTES 23) and freezes a sample once it has landed or diverged. Everything here
+acts on ONE sample; batching is done by the caller with ``jax.vmap``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from landing_jax import config as cfg
+from landing_jax.control.common import SaturationBounds
+from landing_jax.control.rac import RACGains, RACState, rac_law
+from landing_jax.control.rpc import ControlOutput, RPCGains, RPCState, rpc_law
+from landing_jax.integrate import rk4_step
+from landing_jax.physics import wind
+from landing_jax.physics.quadrotor import QuadParams, QuadState, quad_derivative
+from landing_jax.physics.relative import relative_motion
+from landing_jax.physics.rotations import rotation
+from landing_jax.physics.vessel import (
+    VesselParams,
+    VesselState,
+    nominal_acceleration,
+    sea_state_motion,
+    vessel_derivative,
+    wave_acceleration_amplitude,
+    zero_mean_offsets,
+)
+
+RUNNING, LANDED, DIVERGED = 0, 1, 2
+STATUS_NAMES = {RUNNING: "no_touchdown", LANDED: "landed", DIVERGED: "diverged"}
+DIVERGENCE_TILT_RAD = 1.5  # |roll| or |pitch| beyond this (near the R_r singularity at pi/2) is divergence
+DIVERGENCE_DEPTH_M = 5.0  # relative altitude below -this is divergence
+RANDOM_DTYPE = jnp.float32  # random numbers are drawn in this dtype whatever the run's dtype
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Static settings: they change shapes or code paths, so they are compile-time constants."""
+
+    mode: str  # "rpc", "rac" or "mission"
+    dt: float  # s
+    n_steps: int
+    turbulence_coupling: str
+    zero_mean_rates: bool
+    centre_wave_displacement: bool
+    start: str  # "hover" or "explicit"
+    vessel_steady_speed: bool
+    record_every: int
+    dtype: str
+
+
+class InitialConditions(NamedTuple):
+    """Initial conditions (Section 5.1 for "explicit"); all (3,) except hover_height ()."""
+
+    quad_position: Array
+    quad_velocity: Array
+    quad_euler: Array
+    quad_omega: Array
+    vessel_position: Array
+    vessel_euler: Array
+    vessel_velocity: Array
+    vessel_omega: Array
+    hover_height: Array
+
+
+class InitialEstimates(NamedTuple):
+    """Controllers' initial estimates (Section 5.1)."""
+
+    drag: Array  # (3,) N s/m
+    mass: Array  # () kg
+    rot_drag: Array  # (3,) N m s/rad
+    inertia: Array  # (3,) kg m^2
+    force_bound: Array  # () N
+    torque_bound: Array  # () N m
+
+
+class Params(NamedTuple):
+    """Every numeric parameter of a run as array leaves (gradients flow through all of them)."""
+
+    quad: QuadParams
+    vessel: VesselParams
+    wind: wind.WindParams
+    rpc: RPCGains
+    rac: RACGains
+    bounds: SaturationBounds
+    estimates: InitialEstimates
+    initial: InitialConditions
+    adapt_disturbance: Array  # () 1.0 full method, 0.0 WDAE
+    z_touchdown: Array  # () m
+    descent_time: Array  # () s, mission mode
+
+
+class LoopState(NamedTuple):
+    """The augmented closed-loop state integrated by RK4."""
+
+    quad: QuadState
+    vessel: VesselState
+    wind: wind.WindState
+    rpc: RPCState
+    rac: RACState
+
+
+class Diagnostics(NamedTuple):
+    """Quantities reported at each step (inertial frame unless stated; SI units)."""
+
+    rel_position: Array  # (3,) m
+    rel_velocity: Array  # (3,) m/s
+    rel_euler: Array  # (3,) rad
+    desired_euler: Array  # (3,) rad
+    thrust_cmd: Array  # () N
+    thrust: Array  # () N
+    torque_cmd: Array  # (3,) N m
+    torque: Array  # (3,) N m
+    wind_force: Array  # (3,) N, body frame
+    wind_torque: Array  # (3,) N m, body frame
+    mass_est: Array  # () kg
+    drag_est: Array  # (3,) N s/m (RAC estimates only its z entry; x, y are NaN then)
+    rot_drag_est: Array  # (3,) N m s/rad
+    inertia_est: Array  # (3,) kg m^2
+    force_bound: Array  # () N
+    torque_bound: Array  # () N m
+
+
+class Touchdown(NamedTuple):
+    """State at the interpolated touchdown instant (NaN until touchdown)."""
+
+    time: Array  # () s
+    rel_position: Array  # (3,) m
+    rel_velocity: Array  # (3,) m/s
+    rel_euler: Array  # (3,) rad
+    vessel_euler: Array  # (3,) rad
+
+
+class Outcome(NamedTuple):
+    """Result of one rollout."""
+
+    final: LoopState
+    status: Array  # () int32: RUNNING (no touchdown by the time limit), LANDED or DIVERGED
+    phase: Array  # () int32: 0 approach, 1 descent
+    touchdown: Touchdown
+    descent_time: Array  # () s, when the descent began
+    descent_rel_position: Array  # (3,) m, relative position when the descent began (hover error)
+    wave_phase: Array  # (3,) rad
+
+
+def _arr(x: Any, dtype) -> Array:
+    return jnp.asarray(np.asarray(x, dtype=np.float64), dtype=dtype)
+
+
+def build(config: cfg.Config) -> tuple[Params, Settings]:
+    """Turn a validated configuration into array parameters and static settings."""
+    dtype_name = config["simulation"]["dtype"]
+    if dtype_name == "float64" and not jax.config.jax_enable_x64:
+        jax.config.update("jax_enable_x64", True)
+    dtype = jnp.dtype(dtype_name)
+    a = lambda x: _arr(x, dtype)  # noqa: E731
+    sim, opt, quad, ves, wnd = (config[k] for k in ("simulation", "options", "quadrotor", "vessel", "wind"))
+    amplitude, frequency, _ = sea_state_motion(ves["sea_state"])
+    zeta = wave_acceleration_amplitude(amplitude, frequency, opt["wave_amplitude"])
+    ini, est = config["initial"], config["controller"]["estimates"]
+    rpc_cfg, rac_cfg = config["controller"]["rpc"], config["controller"]["rac"]
+    params = Params(
+        quad=QuadParams(a(quad["mass_kg"]), a(quad["inertia_kg_m2"]), a(quad["drag_N_s_per_m"]),
+                        a(quad["rot_drag_N_m_s_per_rad"]), a(quad["gravity_m_per_s2"])),
+        vessel=VesselParams(a(ves["inertia"]), a(ves["damping"]), a(ves["thrust"]), a(zeta), a(frequency),
+                            a(ves["disturbance_amplitude"]), a(ves["disturbance_frequency_radps"]),
+                            a(ves["rotational_disturbance"])),
+        wind=wind.WindParams(a([wnd["sigma"]] * 6), a(wnd["length_scale_m"]), a(wnd["airspeed_mps"]),
+                             a(wnd["noise_intensity"]), a(wnd["steady"]), a(wnd["gust_amplitude"]),
+                             a(wnd["gust_frequency_radps"])),
+        rpc=RPCGains(**{f: a(rpc_cfg[k]) for f, k in zip(RPCGains._fields, _rpc_keys())}),
+        rac=RACGains(**{f: a(rac_cfg[f]) for f in RACGains._fields}),
+        bounds=SaturationBounds(a(config["saturation"]["thrust_min_N"]), a(config["saturation"]["thrust_max_N"]),
+                                a(config["saturation"]["torque_max_N_m"])),
+        estimates=InitialEstimates(a(est["drag_N_s_per_m"]), a(est["mass_kg"]), a(est["rot_drag_N_m_s_per_rad"]),
+                                   a(est["inertia_kg_m2"]), a(est["force_bound"]), a(est["torque_bound"])),
+        initial=InitialConditions(
+            a(ini["quad_position_m"]), a(ini["quad_velocity_body_mps"]), a(ini["quad_euler_rad"]),
+            a(ini["quad_omega_body_radps"]), a(ini["vessel_position_m"]), a(ini["vessel_euler_rad"]),
+            a(ini["vessel_velocity_body_mps"]), a(ini["vessel_omega_body_radps"]), a(ini["hover_height_m"])),
+        adapt_disturbance=a(1.0 if opt["disturbance_adaptation"] else 0.0),
+        z_touchdown=a(config["touchdown"]["z_touchdown_m"]),
+        descent_time=a(config["mission"]["descent_trigger_time_s"]),
+    )
+    n_steps = int(np.ceil(sim["duration_s"] / sim["dt_s"] - 1e-9))
+    settings = Settings(
+        mode=sim["mode"], dt=float(sim["dt_s"]), n_steps=n_steps, turbulence_coupling=opt["turbulence_coupling"],
+        zero_mean_rates=bool(opt["zero_mean_rates"]), centre_wave_displacement=bool(opt["centre_wave_displacement"]),
+        start=ini["start"], vessel_steady_speed=bool(ini["vessel_steady_speed"]),
+        record_every=int(sim["record_every"]), dtype=dtype_name,
+    )
+    return params, settings
+
+
+def _rpc_keys() -> tuple[str, ...]:
+    return ("position_setpoint_m", "yaw_setpoint_rad", "max_tilt_rad") + RPCGains._fields[3:]
+
+
+def sample_keys(seed: int | Array, index: int | Array) -> tuple[Array, Array]:
+    """Keys of one sample, derived from the master seed and the sample's global index only.
+
+    Returns ``(wave_key, noise_key)``; the noise of step i uses ``fold_in(noise_key, i)``.
+    """
+    key = jax.random.fold_in(jax.random.PRNGKey(seed), index)
+    wave_key, noise_key = jax.random.split(key)
+    return wave_key, noise_key
+
+
+def draw_wave_phase(wave_key: Array, dtype) -> Array:
+    """Random initial wave phases ``rho_i ~ U[0, 2 pi)``, (3,) rad (MODEL_NOTES 2).
+
+    Random numbers are always drawn in float32 and then cast, so float32 and float64 runs of the same
+    seed see the same samples.
+    """
+    return jax.random.uniform(wave_key, (3,), dtype=RANDOM_DTYPE, minval=0.0, maxval=2.0 * np.pi).astype(dtype)
+
+
+def _initial_controllers(est: InitialEstimates) -> tuple[RPCState, RACState]:
+    z3 = jnp.zeros_like(est.drag)
+    z1 = jnp.zeros_like(est.mass)
+    rpc = RPCState(est.drag, est.mass, est.force_bound, z3, z3, z3, est.rot_drag, est.inertia, est.torque_bound, z3)
+    rac = RACState(est.drag[2], est.mass, est.force_bound, z1, est.rot_drag, est.inertia, est.torque_bound, z3)
+    return rpc, rac
+
+
+def initial_state(params: Params, settings: Settings, wave_phase: Array) -> LoopState:
+    """Initial augmented state for one sample with wave phases ``wave_phase`` (3,) rad."""
+    ic, vp = params.initial, params.vessel
+    vessel_pos, vessel_euler = ic.vessel_position, ic.vessel_euler
+    vessel_vel, vessel_omega = ic.vessel_velocity, ic.vessel_omega
+    if settings.start == "hover" and settings.vessel_steady_speed:
+        vessel_vel = vessel_vel.at[:2].set(vp.thrust[:2] / vp.damping[:2])
+    if settings.zero_mean_rates:  # MODEL_NOTES 4
+        rate_off, disp_off = zero_mean_offsets(vp, wave_phase)
+        vessel_vel = vessel_vel.at[2].add(rate_off[0])
+        vessel_omega = vessel_omega.at[:2].add(rate_off[1:])
+        if settings.centre_wave_displacement:
+            vessel_pos = vessel_pos.at[2].add(disp_off[0])
+            vessel_euler = vessel_euler.at[:2].add(disp_off[1:])
+    vessel = VesselState(vessel_pos, vessel_euler, vessel_vel, vessel_omega)
+    if settings.start == "hover":  # MODEL_NOTES 21: level hover above the deck, moving with it
+        zero = jnp.zeros_like(ic.hover_height)
+        quad_euler = jnp.stack([zero, zero, vessel_euler[2]])
+        deck_velocity = rotation(vessel_euler) @ vessel_vel
+        quad = QuadState(
+            position=vessel_pos + jnp.stack([zero, zero, ic.hover_height]),
+            euler=quad_euler,
+            velocity=rotation(quad_euler).T @ deck_velocity,
+            omega=jnp.zeros_like(vessel_omega),
+        )
+    else:
+        quad = QuadState(ic.quad_position, ic.quad_euler, ic.quad_velocity, ic.quad_omega)
+    rpc, rac = _initial_controllers(params.estimates)
+    y = LoopState(quad, vessel, wind.zero_state(ic.hover_height.dtype), rpc, rac)
+    # Start the command filter (23) on the initial attitude command so it has no start-up transient.
+    t0 = jnp.zeros_like(ic.hover_height)
+    v_bar, om_bar = nominal_acceleration(t0, vessel, vp, wave_phase)
+    rel = relative_motion(quad, vessel, v_bar, om_bar)
+    out, _ = rpc_law(rpc, quad, rel, params.rpc, params.bounds, params.quad.gravity, params.adapt_disturbance)
+    return y._replace(rpc=rpc._replace(filter_pos=out.desired_euler))
+
+
+def _zeros_like(tree: Any) -> Any:
+    return jax.tree_util.tree_map(jnp.zeros_like, tree)
+
+
+def _scale(tree: Any, factor: Array) -> Any:
+    return jax.tree_util.tree_map(lambda x: x * factor, tree)
+
+
+def vector_field(settings: Settings):
+    """Build ``f(t, y, args) -> (dy, Diagnostics)`` with ``args = (params, noise (6,), wave_phase (3,), phase)``."""
+    mode, coupling = settings.mode, settings.turbulence_coupling
+
+    def f(t: Array, y: LoopState, args: tuple) -> tuple[LoopState, Diagnostics]:
+        params, noise, wave_phase, phase = args
+        v_bar, om_bar = nominal_acceleration(t, y.vessel, params.vessel, wave_phase)
+        rel = relative_motion(y.quad, y.vessel, v_bar, om_bar)
+        force_dist, torque_dist = wind.disturbance(
+            t, y.wind, params.wind, params.quad.drag, params.quad.rot_drag, coupling
+        )
+        gravity, adapt = params.quad.gravity, params.adapt_disturbance
+        nan3 = jnp.full_like(y.rpc.drag_est, jnp.nan)
+        if mode in ("rpc", "mission"):
+            out_p, rpc_dot = rpc_law(y.rpc, y.quad, rel, params.rpc, params.bounds, gravity, adapt)
+        if mode in ("rac", "mission"):
+            out_r, rac_dot = rac_law(y.rac, y.quad, y.vessel, rel, params.rac, params.bounds, gravity, adapt)
+        if mode == "rpc":
+            out, rac_dot, descending = out_p, _zeros_like(y.rac), False
+        elif mode == "rac":
+            out, rpc_dot, descending = out_r, _zeros_like(y.rpc), True
+        else:
+            descending = phase == 1
+            out = jax.tree_util.tree_map(lambda r, p: jnp.where(descending, r, p), out_r, out_p)
+            rpc_dot = _scale(rpc_dot, jnp.where(descending, 0.0, 1.0).astype(t.dtype))
+            rac_dot = _scale(rac_dot, jnp.where(descending, 1.0, 0.0).astype(t.dtype))
+        out: ControlOutput
+        dy = LoopState(
+            quad=quad_derivative(y.quad, params.quad, out.thrust, out.torque, force_dist, torque_dist),
+            vessel=vessel_derivative(t, y.vessel, params.vessel, wave_phase),
+            wind=wind.wind_derivative(y.wind, params.wind, noise),
+            rpc=rpc_dot,
+            rac=rac_dot,
+        )
+        sel = lambda r, p: jnp.where(descending, r, p)  # noqa: E731
+        diag = Diagnostics(
+            rel_position=rel.position,
+            rel_velocity=rel.velocity,
+            rel_euler=rel.euler,
+            desired_euler=out.desired_euler,
+            thrust_cmd=out.thrust_cmd,
+            thrust=out.thrust,
+            torque_cmd=out.torque_cmd,
+            torque=out.torque,
+            wind_force=force_dist,
+            wind_torque=torque_dist,
+            mass_est=sel(y.rac.mass_est, y.rpc.mass_est),
+            drag_est=sel(nan3.at[2].set(y.rac.drag_est), y.rpc.drag_est),
+            rot_drag_est=sel(y.rac.rot_drag_est, y.rpc.rot_drag_est),
+            inertia_est=sel(y.rac.inertia_est, y.rpc.inertia_est),
+            force_bound=sel(y.rac.force_bound, y.rpc.force_bound),
+            torque_bound=sel(y.rac.torque_bound, y.rpc.torque_bound),
+        )
+        return dy, diag
+
+    return f
+
+
+def relative_state(y: LoopState) -> tuple[Array, Array, Array]:
+    """Relative position (3,) m, inertial relative velocity (3,) m/s and relative attitude (3,) rad."""
+    vel = rotation(y.quad.euler) @ y.quad.velocity - rotation(y.vessel.euler) @ y.vessel.velocity
+    return y.quad.position - y.vessel.position, vel, y.quad.euler - y.vessel.euler
+
+
+def _is_diverged(y: LoopState) -> Array:
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(y)]))
+    tilt = jnp.max(jnp.abs(y.quad.euler[:2]))
+    depth = y.quad.position[2] - y.vessel.position[2]
+    return ~finite | (tilt > DIVERGENCE_TILT_RAD) | (depth < -DIVERGENCE_DEPTH_M)
+
+
+def make_stepper(params: Params, settings: Settings, seed: Array, index: Array, record: bool = False):
+    """The initial scan carry of one sample and its step function ``step(carry, i) -> (carry, out)``.
+
+    ``rollout`` scans ``step`` over ``i = 0 .. n_steps - 1``; tests call it step by step.
+    """
+    dtype = params.quad.mass.dtype
+    dt = jnp.asarray(settings.dt, dtype)
+    wave_key, noise_key = sample_keys(seed, index)
+    wave_phase = draw_wave_phase(wave_key, dtype)
+    y0 = initial_state(params, settings, wave_phase)
+    f = vector_field(settings)
+    noise_scale = jnp.sqrt(params.wind.noise_intensity / dt)  # MODEL_NOTES 9
+    phase0 = jnp.asarray(1 if settings.mode == "rac" else 0, jnp.int32)
+    nan = jnp.full((), jnp.nan, dtype)
+    nan3 = jnp.full((3,), jnp.nan, dtype)
+    rel0, _, _ = relative_state(y0)
+    td0 = Touchdown(nan, nan3, nan3, nan3, nan3)
+    descent_t0 = jnp.where(phase0 == 1, jnp.zeros((), dtype), nan)
+    descent_p0 = jnp.where(phase0 == 1, rel0, nan3)
+    carry0 = (y0, phase0, jnp.asarray(RUNNING, jnp.int32), td0, descent_t0, descent_p0, wave_phase)
+
+    def step(carry, i):
+        y, phase, status, td, d_time, d_pos, wave_phase = carry
+        t = i.astype(dtype) * dt
+        noise = noise_scale * jax.random.normal(jax.random.fold_in(noise_key, i), (6,), RANDOM_DTYPE).astype(dtype)
+        y_next, diag = rk4_step(f, t, y, dt, (params, noise, wave_phase, phase))
+        active = status == RUNNING
+        pos0, vel0, eul0 = diag.rel_position, diag.rel_velocity, diag.rel_euler
+        pos1, vel1, eul1 = relative_state(y_next)
+        z_td = params.z_touchdown
+        crossed = active & (phase == 1) & (pos0[2] > z_td) & (pos1[2] <= z_td)
+        gap = pos0[2] - pos1[2]
+        frac = jnp.clip((pos0[2] - z_td) / jnp.where(crossed, gap, 1.0), 0.0, 1.0)  # MODEL_NOTES 23
+        lerp = lambda a, b: a + frac * (b - a)  # noqa: E731
+        td_now = Touchdown(t + frac * dt, lerp(pos0, pos1), lerp(vel0, vel1), lerp(eul0, eul1),
+                           lerp(y.vessel.euler, y_next.vessel.euler))
+        td = jax.tree_util.tree_map(lambda new, old: jnp.where(crossed, new, old), td_now, td)
+        diverged = active & ~crossed & _is_diverged(y_next)
+        advance = active & ~diverged
+        y_new = jax.tree_util.tree_map(lambda n, o: jnp.where(advance, n, o), y_next, y)
+        status = jnp.where(crossed, LANDED, jnp.where(diverged, DIVERGED, status)).astype(jnp.int32)
+        if settings.mode == "mission":
+            switch = advance & (phase == 0) & (t + dt >= params.descent_time)
+            d_time = jnp.where(switch, t + dt, d_time)
+            d_pos = jnp.where(switch, pos1, d_pos)
+            phase = jnp.where(switch, 1, phase).astype(jnp.int32)
+        out = (y, diag) if record else None
+        return (y_new, phase, status, td, d_time, d_pos, wave_phase), out
+
+    return carry0, step
+
+
+def outcome_of(carry) -> Outcome:
+    """The ``Outcome`` held in a scan carry."""
+    y, phase, status, td, d_time, d_pos, wave_phase = carry
+    return Outcome(y, status, phase, td, d_time, d_pos, wave_phase)
+
+
+def rollout(params: Params, settings: Settings, seed: Array, index: Array, record: bool = False):
+    """Simulate one sample; returns ``Outcome`` and, with ``record``, per-step ``(LoopState, Diagnostics)``.
+
+    Args:
+        seed: () master seed.   index: () the sample's global index.
+        record: keep the time history (every ``settings.record_every``-th step).
+    """
+    carry0, step = make_stepper(params, settings, seed, index, record)
+    carry, history = jax.lax.scan(step, carry0, jnp.arange(settings.n_steps, dtype=jnp.int32))
+    if record and settings.record_every > 1:
+        history = jax.tree_util.tree_map(lambda x: x[:: settings.record_every], history)
+    return outcome_of(carry), history

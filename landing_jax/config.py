@@ -1,0 +1,258 @@
+"""Configuration: the built-in default, TOML files, ``--set`` overrides and their validation.
+
+A configuration is a nested ``dict`` whose schema is the built-in default
+(``landing_jax/defaults/default.toml``): every key a user gives must exist there and have the same
+type (an integer is accepted where a float is expected; lists must have the default's length).
+Validation happens before anything is compiled; every problem raises :class:`ConfigError` with a
+one-line message that names the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+import math
+from collections.abc import Iterable, Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover
+    import tomli as tomllib  # type: ignore[no-redef]
+
+Config = dict[str, Any]
+
+CHOICES: dict[str, tuple[str, ...]] = {
+    "simulation.mode": ("rpc", "rac", "mission"),
+    "simulation.dtype": ("float32", "float64"),
+    "options.wave_amplitude": ("displacement", "acceleration"),
+    "options.turbulence_coupling": ("drag", "force"),
+    "initial.start": ("hover", "explicit"),
+}
+
+SEA_STATES = tuple(range(1, 9))
+
+
+class ConfigError(ValueError):
+    """A configuration problem, with a one-line message naming the key."""
+
+
+def _load_default() -> Config:
+    text = resources.files("landing_jax").joinpath("defaults/default.toml").read_text()
+    return tomllib.loads(text)
+
+
+_DEFAULT = _load_default()
+
+
+def default_config() -> Config:
+    """Return a fresh copy of the built-in default configuration (Section 5.2 descent)."""
+    return copy.deepcopy(_DEFAULT)
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+DEFAULT_KEYS = tuple(_flatten(_DEFAULT))
+
+
+def _suggest(key: str) -> str:
+    leaf = key.rsplit(".", 1)[-1]
+    close = [k for k in DEFAULT_KEYS if k.rsplit(".", 1)[-1] == leaf][:1]  # a misplaced key
+    if not close:
+        close = difflib.get_close_matches(key, DEFAULT_KEYS, n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _type_name(value: Any) -> str:
+    if isinstance(value, bool):
+        return "boolean"
+    if isinstance(value, (int, float)):
+        return "number"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, list):
+        return "list"
+    if isinstance(value, Mapping):
+        return "table"
+    return type(value).__name__
+
+
+def _coerce(key: str, value: Any, reference: Any) -> Any:
+    """Check ``value`` against the default ``reference`` and return it in the reference's type."""
+    if isinstance(reference, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"config key '{key}' must be true or false, got {_type_name(value)} {value!r}")
+        return value
+    if isinstance(reference, int) and not isinstance(reference, bool):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
+            raise ConfigError(f"config key '{key}' must be an integer, got {_type_name(value)} {value!r}")
+        return int(value)
+    if isinstance(reference, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"config key '{key}' must be a number, got {_type_name(value)} {value!r}")
+        if not math.isfinite(float(value)):
+            raise ConfigError(f"config key '{key}' must be finite, got {value!r}")
+        return float(value)
+    if isinstance(reference, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"config key '{key}' must be a string, got {_type_name(value)} {value!r}")
+        return value
+    if isinstance(reference, list):
+        if not isinstance(value, list):
+            raise ConfigError(
+                f"config key '{key}' must be a list of {len(reference)} numbers, got {_type_name(value)} {value!r}"
+            )
+        if len(value) != len(reference):
+            raise ConfigError(f"config key '{key}' must have {len(reference)} entries, got {len(value)}")
+        return [_coerce(f"{key}[{i}]", v, r) for i, (v, r) in enumerate(zip(value, reference))]
+    raise ConfigError(f"config key '{key}' has an unsupported type")  # pragma: no cover
+
+
+def merge(base: Config, update: Mapping[str, Any], prefix: str = "") -> Config:
+    """Return ``base`` updated with ``update`` after checking every key and type against the default."""
+    out = copy.deepcopy(base)
+    for key, value in update.items():
+        name = f"{prefix}{key}"
+        if key not in out:
+            raise ConfigError(f"unknown config key '{name}'{_suggest(name)}")
+        if isinstance(out[key], dict):
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"config key '{name}' must be a table, got {_type_name(value)} {value!r}")
+            out[key] = merge(out[key], value, name + ".")
+        else:
+            if isinstance(value, Mapping):
+                raise ConfigError(f"config key '{name}' is a value, not a table")
+            out[key] = _coerce(name, value, out[key])
+    return out
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Parse one ``--set section.key=value`` into the key path and a TOML value (bare words are strings)."""
+    if "=" not in text:
+        raise ConfigError(f"override '{text}' must look like section.key=value")
+    key, raw = (part.strip() for part in text.split("=", 1))
+    if not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"override '{text}' has an empty key")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key.split("."), value
+
+
+def _nest(path: list[str], value: Any) -> dict[str, Any]:
+    tree: dict[str, Any] = {path[-1]: value}
+    for part in reversed(path[:-1]):
+        tree = {part: tree}
+    return tree
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file, turning every failure into a one-line :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"config file '{path}' does not exist") from None
+    except IsADirectoryError:
+        raise ConfigError(f"config file '{path}' is a directory") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"config file '{path}' cannot be read: {err}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"config file '{path}' is not valid TOML: {err}") from None
+
+
+def load_config(
+    path: str | Path | None = None,
+    overrides: Iterable[str] = (),
+    base: Config | None = None,
+) -> Config:
+    """Build a validated configuration.
+
+    Args:
+        path: optional TOML file; its keys are merged onto ``base``.
+        overrides: ``section.key=value`` strings, applied after the file.
+        base: the configuration to start from (default: :func:`default_config`).
+
+    Returns:
+        The merged configuration, validated by :func:`validate`.
+    """
+    config = default_config() if base is None else copy.deepcopy(base)
+    if path is not None:
+        config = merge(config, read_toml(path))
+    for text in overrides:
+        key_path, value = parse_override(text)
+        config = merge(config, _nest(key_path, value))
+    validate(config)
+    return config
+
+
+def _require(condition: bool, key: str, message: str) -> None:
+    if not condition:
+        raise ConfigError(f"config key '{key}' {message}")
+
+
+def validate(config: Config) -> None:
+    """Check choices and ranges of an already type-checked configuration; raise :class:`ConfigError`."""
+    flat = _flatten(config)
+    for key, choices in CHOICES.items():
+        _require(flat[key] in choices, key, f"must be one of {', '.join(choices)}; got {flat[key]!r}")
+    _require(flat["vessel.sea_state"] in SEA_STATES, "vessel.sea_state",
+             f"must be a sea state in 1..8 (2 and 6 from Table 2); got {flat['vessel.sea_state']}")
+    positive = [
+        "simulation.duration_s", "simulation.dt_s", "quadrotor.mass_kg", "quadrotor.gravity_m_per_s2",
+        "wind.airspeed_mps", "saturation.torque_max_N_m", "initial.hover_height_m",
+        "controller.estimates.mass_kg", "controller.rpc.max_tilt_rad", "mission.descent_trigger_time_s",
+    ]
+    positive += [k for k in flat if k.startswith(("controller.rpc.k", "controller.rpc.beta", "controller.rac."))]
+    positive += ["controller.rpc.omega_n", "controller.rpc.damping_ratio"]
+    for key in positive:
+        _require(flat[key] > 0, key, f"must be positive; got {flat[key]}")
+    vectors = ["quadrotor.inertia_kg_m2", "vessel.inertia", "wind.length_scale_m", "controller.estimates.inertia_kg_m2"]
+    for key in vectors:
+        _require(all(v > 0 for v in flat[key]), key, f"must have positive entries; got {flat[key]}")
+    for key in ["quadrotor.drag_N_s_per_m", "quadrotor.rot_drag_N_m_s_per_rad", "vessel.damping"]:
+        _require(all(v >= 0 for v in flat[key]), key, f"must have non-negative entries; got {flat[key]}")
+    for key in ["wind.sigma", "wind.noise_intensity", "touchdown.z_touchdown_m",
+                "controller.estimates.force_bound", "controller.estimates.torque_bound"]:
+        _require(flat[key] >= 0, key, f"must be non-negative; got {flat[key]}")
+    _require(flat["simulation.record_every"] >= 1, "simulation.record_every", "must be at least 1")
+    _require(flat["controller.rpc.max_tilt_rad"] < math.pi / 2, "controller.rpc.max_tilt_rad",
+             "must be below pi/2 rad")
+    dt, duration = flat["simulation.dt_s"], flat["simulation.duration_s"]
+    _require(dt <= duration, "simulation.dt_s", f"({dt} s) must not exceed simulation.duration_s ({duration} s)")
+    lo, hi = flat["saturation.thrust_min_N"], flat["saturation.thrust_max_N"]
+    _require(lo < hi, "saturation.thrust_min_N", f"({lo}) must be below saturation.thrust_max_N ({hi})")
+    weight = flat["quadrotor.mass_kg"] * flat["quadrotor.gravity_m_per_s2"]
+    _require(lo < weight < hi, "saturation.thrust_max_N",
+             f"bounds [{lo}, {hi}] N must contain the hover thrust {weight:.3g} N")
+    _require(flat["touchdown.z_touchdown_m"] < flat["initial.hover_height_m"], "touchdown.z_touchdown_m",
+             "must be below initial.hover_height_m")
+
+
+def config_hash(config: Config) -> str:
+    """A short, stable hash of a configuration (sorted-key JSON, SHA-256)."""
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def get(config: Config, dotted: str) -> Any:
+    """Read one value by its dotted key."""
+    node: Any = config
+    for part in dotted.split("."):
+        node = node[part]
+    return node

@@ -1,0 +1,1 @@
+"""Plant models: rotations, the quadrotor, the vessel under waves, and the wind."""

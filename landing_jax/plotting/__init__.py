@@ -1,0 +1,1 @@
+"""Plotting utilities for landing-jax simulation results (matplotlib, Agg only)."""

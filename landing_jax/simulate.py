@@ -1,0 +1,138 @@
+"""Single-trajectory runs: the ``simulate`` command's engine, outputs and summary."""
+
+from __future__ import annotations
+
+import functools
+import json
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from landing_jax import __version__
+from landing_jax import config as cfg
+from landing_jax.closed_loop import LANDED, STATUS_NAMES, Outcome, Params, Settings, build, rollout
+
+OPTION_KEYS = ("wave_amplitude", "zero_mean_rates", "centre_wave_displacement", "turbulence_coupling",
+               "disturbance_adaptation")
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled_rollout(settings: Settings):
+    return jax.jit(lambda params, seed, index: rollout(params, settings, seed, index, record=True))
+
+
+def run_trajectory(params: Params, settings: Settings, seed: int, index: int = 0) -> tuple[Outcome, Any]:
+    """Run one recorded trajectory (compiled once per ``settings``)."""
+    outcome, history = _compiled_rollout(settings)(params, seed, index)
+    return jax.device_get(outcome), jax.device_get(history)
+
+
+def trajectory_arrays(outcome: Outcome, history: Any, params: Params, settings: Settings) -> dict[str, np.ndarray]:
+    """Flatten a recorded history into named NumPy arrays (the ``trajectory.npz`` schema)."""
+    y, d = history
+    n = np.asarray(d.thrust).shape[0]
+    t = np.arange(n) * settings.dt * settings.record_every
+    phase = np.zeros(n, dtype=np.int32)
+    if settings.mode == "rac":
+        phase[:] = 1
+    elif settings.mode == "mission" and np.isfinite(outcome.descent_time):
+        phase[t >= float(outcome.descent_time) - 1e-9] = 1
+    arrays = {
+        "t": t,
+        "quad_position_m": y.quad.position, "quad_euler_rad": y.quad.euler,
+        "quad_velocity_body_mps": y.quad.velocity, "quad_omega_body_radps": y.quad.omega,
+        "vessel_position_m": y.vessel.position, "vessel_euler_rad": y.vessel.euler,
+        "vessel_velocity_body_mps": y.vessel.velocity, "vessel_omega_body_radps": y.vessel.omega,
+        "relative_position_m": d.rel_position, "relative_velocity_mps": d.rel_velocity,
+        "relative_euler_rad": d.rel_euler, "desired_euler_rad": d.desired_euler,
+        "thrust_command_N": d.thrust_cmd, "thrust_N": d.thrust,
+        "torque_command_Nm": d.torque_cmd, "torque_Nm": d.torque,
+        "wind_force_N": d.wind_force, "wind_torque_Nm": d.wind_torque,
+        "mass_estimate_kg": d.mass_est, "drag_estimate_N_s_per_m": d.drag_est,
+        "rot_drag_estimate_N_m_s_per_rad": d.rot_drag_est, "inertia_estimate_kg_m2": d.inertia_est,
+        "force_bound_estimate": d.force_bound, "torque_bound_estimate": d.torque_bound,
+        "phase": phase,
+        "thrust_min_N": params.bounds.thrust_min, "thrust_max_N": params.bounds.thrust_max,
+        "torque_max_Nm": params.bounds.torque_max,
+        "touchdown_time_s": outcome.touchdown.time,
+        "wave_phase_rad": outcome.wave_phase,
+    }
+    if settings.mode != "rac":
+        arrays["relative_position_setpoint_m"] = params.rpc.position_setpoint
+    arrays = {k: np.asarray(v) for k, v in arrays.items()}
+    if int(outcome.status) == LANDED:  # the state is frozen after touchdown: cut the history there
+        end = int(min(n, np.searchsorted(t, float(outcome.touchdown.time)) + 1))
+        arrays = {k: (v[:end] if v.ndim and v.shape[0] == n and k not in _NOT_TIMED else v) for k, v in arrays.items()}
+    return arrays
+
+
+_NOT_TIMED = ("wave_phase_rad", "relative_position_setpoint_m")
+
+
+def run_metadata(config: cfg.Config) -> dict[str, Any]:
+    """Provenance recorded in every result file: seed, dtype, step, options, versions, config hash."""
+    return {
+        "landing_jax_version": __version__,
+        "jax_version": jax.__version__,
+        "numpy_version": np.__version__,
+        "seed": config["simulation"]["seed"],
+        "dtype": config["simulation"]["dtype"],
+        "dt_s": config["simulation"]["dt_s"],
+        "options": {k: config["options"][k] for k in OPTION_KEYS},
+        "config_hash": cfg.config_hash(config),
+        "jax_default_prng_impl": str(jax.config.jax_default_prng_impl),
+    }
+
+
+def summarise(outcome: Outcome, arrays: dict[str, np.ndarray], config: cfg.Config) -> dict[str, Any]:
+    """The ``summary.json`` content of one trajectory."""
+    status = STATUS_NAMES[int(outcome.status)]
+    rel = arrays["relative_position_m"]
+    final = (np.asarray(outcome.final.quad.position) - np.asarray(outcome.final.vessel.position)).tolist()
+    summary: dict[str, Any] = {
+        "status": status,
+        "mode": config["simulation"]["mode"],
+        "final_relative_position": final,
+        "max_abs_relative_position_last_second": np.abs(rel[arrays["t"] >= arrays["t"][-1] - 1.0]).max(0).tolist(),
+        "thrust_saturated_fraction": float(np.mean(np.abs(arrays["thrust_command_N"] - arrays["thrust_N"]) > 1e-9)),
+        "torque_saturated_fraction": float(np.mean(np.any(
+            np.abs(arrays["torque_command_Nm"] - arrays["torque_Nm"]) > 1e-9, axis=-1))),
+        "wave_phase_rad": arrays["wave_phase_rad"].tolist(),
+    }
+    if status == "landed":
+        td = outcome.touchdown
+        summary["touchdown"] = {
+            "time_s": float(td.time),
+            "x_m": float(td.rel_position[0]),
+            "y_m": float(td.rel_position[1]),
+            "radius_m": float(np.hypot(td.rel_position[0], td.rel_position[1])),
+            "speed_mps": float(-td.rel_velocity[2]),
+            "relative_attitude_rad": np.asarray(td.rel_euler).tolist(),
+        }
+    if np.isfinite(outcome.descent_time):
+        summary["descent_start"] = {"time_s": float(outcome.descent_time),
+                                    "relative_position_m": np.asarray(outcome.descent_rel_position).tolist()}
+    summary.update(run_metadata(config))
+    return summary
+
+
+def simulate(config: cfg.Config, out_dir: str | Path, plots: bool = True) -> dict[str, Any]:
+    """Run one trajectory of ``config`` and write ``trajectory.npz``, ``summary.json`` and figures."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    params, settings = build(config)
+    outcome, history = run_trajectory(params, settings, config["simulation"]["seed"])
+    arrays = trajectory_arrays(outcome, history, params, settings)
+    np.savez_compressed(out / "trajectory.npz", **arrays)
+    summary = summarise(outcome, arrays, config)
+    summary["config"] = config
+    if plots:
+        from landing_jax.plotting.trajectory import plot_trajectory
+
+        title = f"{config['simulation']['mode'].upper()}, sea state {config['vessel']['sea_state']}, " \
+                f"sigma = {config['wind']['sigma']:g}, seed {config['simulation']['seed']}"
+        summary["figures"] = [p.name for p in plot_trajectory(arrays, out, title=title)]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,50 @@
+"""Shared fixtures. float64 is enabled for the whole session (float32 runs use explicit dtypes), and
+dtype promotion is strict so that an accidental float64 constant cannot leak into a float32 run."""
+
+from __future__ import annotations
+
+import jax
+import pytest
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_dtype_promotion", "strict")
+
+from landing_jax import config as cfg  # noqa: E402
+from landing_jax.closed_loop import build, rollout  # noqa: E402
+from landing_jax.simulate import run_trajectory  # noqa: E402
+
+
+def load(*overrides: str, path: str | None = None) -> cfg.Config:
+    """A validated config from optional file and overrides."""
+    return cfg.load_config(path, overrides)
+
+
+@pytest.fixture(scope="session")
+def rpc_run():
+    """Section 5.1: RPC approach from the paper's initial conditions, float32, 20 s, recorded."""
+    params, settings = build(load(path="configs/paper/rpc_sea_state_2.toml"))
+    outcome, history = run_trajectory(params, settings, seed=0)
+    return params, settings, outcome, history
+
+
+@pytest.fixture(scope="session")
+def rac_configs():
+    """Section 5.2 descent from hover in float32 and float64."""
+    return {dt: load(f'simulation.dtype="{dt}"') for dt in ("float32", "float64")}
+
+
+@pytest.fixture(scope="session")
+def rac_runs(rac_configs):
+    """Recorded RAC descents (seed 0) in both dtypes."""
+    out = {}
+    for name, config in rac_configs.items():
+        params, settings = build(config)
+        out[name] = (params, settings, *run_trajectory(params, settings, seed=0))
+    return out
+
+
+@pytest.fixture(scope="session")
+def rac_outcome_fn(rac_configs):
+    """A jitted, unrecorded float32 RAC rollout ``f(params, seed, index) -> Outcome``."""
+    params, settings = build(rac_configs["float32"])
+    return params, jax.jit(lambda p, seed, index: rollout(p, settings, seed, index)[0])
