@@ -18,14 +18,14 @@ import numpy as np
 from jax import Array
 
 from landing_jax import config as cfg
-from landing_jax.control.common import SaturationBounds
+from landing_jax.control.common import SaturationBounds, safe_norm
 from landing_jax.control.rac import RACGains, RACState, rac_law
 from landing_jax.control.rpc import ControlOutput, RPCGains, RPCState, rpc_law
 from landing_jax.integrate import rk4_step
 from landing_jax.physics import wind
 from landing_jax.physics.quadrotor import QuadParams, QuadState, quad_derivative
 from landing_jax.physics.relative import relative_motion
-from landing_jax.physics.rotations import rotation
+from landing_jax.physics.rotations import matvec, rmatvec, rotation
 from landing_jax.physics.vessel import (
     VesselParams,
     VesselState,
@@ -53,14 +53,17 @@ class Settings:
     turbulence_coupling: str
     zero_mean_rates: bool
     centre_wave_displacement: bool
-    start: str  # "hover" or "explicit"
-    vessel_steady_speed: bool
     record_every: int
     dtype: str
 
 
 class InitialConditions(NamedTuple):
-    """Initial conditions (Section 5.1 for "explicit"); all (3,) except hover_height ()."""
+    """Initial conditions (Section 5.1 for "explicit"); (3,) vectors and () flags/heights.
+
+    hover: () 1.0 starts in a level hover ``hover_height`` above the deck (MODEL_NOTES 21), 0.0 uses
+    the explicit quadrotor state. vessel_steady_speed: () 1.0 starts a hover start's vessel at its
+    steady surge and sway ``T_x/d_11``, ``T_y/d_22``.
+    """
 
     quad_position: Array
     quad_velocity: Array
@@ -71,6 +74,35 @@ class InitialConditions(NamedTuple):
     vessel_velocity: Array
     vessel_omega: Array
     hover_height: Array
+    hover: Array
+    vessel_steady_speed: Array
+
+
+class MissionParams(NamedTuple):
+    """Phase logic and time limit (all () arrays, s or m).
+
+    start_descent: 1.0 starts in the descent phase (RAC from t = 0).
+    use_dwell: 0.0 descends at ``trigger_time``; 1.0 when ``|xi - xi_d| < dwell_tolerance`` has held for
+    ``dwell_time``, or at ``trigger_timeout`` anyway.
+    time_limit: the sample stops (``no_touchdown``) at this time.
+    """
+
+    start_descent: Array
+    trigger_time: Array
+    use_dwell: Array
+    dwell_tolerance: Array
+    dwell_time: Array
+    trigger_timeout: Array
+    time_limit: Array
+
+
+class Dispersion(NamedTuple):
+    """Half-widths of the uniform dispersion of the true plant around its nominal values, () each."""
+
+    mass: Array
+    inertia: Array
+    drag: Array
+    rot_drag: Array
 
 
 class InitialEstimates(NamedTuple):
@@ -97,7 +129,8 @@ class Params(NamedTuple):
     initial: InitialConditions
     adapt_disturbance: Array  # () 1.0 full method, 0.0 WDAE
     z_touchdown: Array  # () m
-    descent_time: Array  # () s, mission mode
+    mission: MissionParams
+    dispersion: Dispersion
 
 
 class LoopState(NamedTuple):
@@ -150,7 +183,9 @@ class Outcome(NamedTuple):
     touchdown: Touchdown
     descent_time: Array  # () s, when the descent began
     descent_rel_position: Array  # (3,) m, relative position when the descent began (hover error)
+    descent_by_timeout: Array  # () bool, the dwell trigger timed out
     wave_phase: Array  # (3,) rad
+    end_time: Array  # () s, time of the last step taken (touchdown, divergence or time limit)
 
 
 def _arr(x: Any, dtype) -> Array:
@@ -168,6 +203,7 @@ def build(config: cfg.Config) -> tuple[Params, Settings]:
     amplitude, frequency, _ = sea_state_motion(ves["sea_state"])
     zeta = wave_acceleration_amplitude(amplitude, frequency, opt["wave_amplitude"])
     ini, est = config["initial"], config["controller"]["estimates"]
+    mis, dis = config["mission"], config["dispersion"]
     rpc_cfg, rac_cfg = config["controller"]["rpc"], config["controller"]["rac"]
     params = Params(
         quad=QuadParams(a(quad["mass_kg"]), a(quad["inertia_kg_m2"]), a(quad["drag_N_s_per_m"]),
@@ -187,16 +223,25 @@ def build(config: cfg.Config) -> tuple[Params, Settings]:
         initial=InitialConditions(
             a(ini["quad_position_m"]), a(ini["quad_velocity_body_mps"]), a(ini["quad_euler_rad"]),
             a(ini["quad_omega_body_radps"]), a(ini["vessel_position_m"]), a(ini["vessel_euler_rad"]),
-            a(ini["vessel_velocity_body_mps"]), a(ini["vessel_omega_body_radps"]), a(ini["hover_height_m"])),
+            a(ini["vessel_velocity_body_mps"]), a(ini["vessel_omega_body_radps"]), a(ini["hover_height_m"]),
+            a(1.0 if ini["start"] == "hover" else 0.0), a(1.0 if ini["vessel_steady_speed"] else 0.0)),
         adapt_disturbance=a(1.0 if opt["disturbance_adaptation"] else 0.0),
         z_touchdown=a(config["touchdown"]["z_touchdown_m"]),
-        descent_time=a(config["mission"]["descent_trigger_time_s"]),
+        mission=MissionParams(
+            start_descent=a(1.0 if sim["mode"] == "rac" else 0.0),
+            trigger_time=a(np.inf if sim["mode"] == "rpc" else mis["descent_trigger_time_s"]),
+            use_dwell=a(1.0 if mis["descent_trigger"] == "dwell" and sim["mode"] == "mission" else 0.0),
+            dwell_tolerance=a(mis["dwell_tolerance_m"]), dwell_time=a(mis["dwell_time_s"]),
+            trigger_timeout=a(np.inf if sim["mode"] == "rpc" else mis["dwell_timeout_s"]),
+            time_limit=a(sim["duration_s"]),
+        ),
+        dispersion=Dispersion(a(dis["mass_fraction"]), a(dis["inertia_fraction"]), a(dis["drag_fraction"]),
+                              a(dis["rot_drag_fraction"])),
     )
     n_steps = int(np.ceil(sim["duration_s"] / sim["dt_s"] - 1e-9))
     settings = Settings(
         mode=sim["mode"], dt=float(sim["dt_s"]), n_steps=n_steps, turbulence_coupling=opt["turbulence_coupling"],
         zero_mean_rates=bool(opt["zero_mean_rates"]), centre_wave_displacement=bool(opt["centre_wave_displacement"]),
-        start=ini["start"], vessel_steady_speed=bool(ini["vessel_steady_speed"]),
         record_every=int(sim["record_every"]), dtype=dtype_name,
     )
     return params, settings
@@ -209,11 +254,22 @@ def _rpc_keys() -> tuple[str, ...]:
 def sample_keys(seed: int | Array, index: int | Array) -> tuple[Array, Array]:
     """Keys of one sample, derived from the master seed and the sample's global index only.
 
-    Returns ``(wave_key, noise_key)``; the noise of step i uses ``fold_in(noise_key, i)``.
+    Returns ``(wave_key, noise_key, dispersion_key)``; the noise of step i uses ``fold_in(noise_key, i)``.
     """
     key = jax.random.fold_in(jax.random.PRNGKey(seed), index)
-    wave_key, noise_key = jax.random.split(key)
-    return wave_key, noise_key
+    wave_key, noise_key, dispersion_key = jax.random.split(key, 3)
+    return wave_key, noise_key, dispersion_key
+
+
+def disperse(quad: QuadParams, dispersion: Dispersion, key: Array) -> QuadParams:
+    """True plant parameters of one sample: ``p (1 + f u)``, ``u ~ U[-1, 1]`` per entry."""
+    u = jax.random.uniform(key, (10,), RANDOM_DTYPE, -1.0, 1.0).astype(quad.mass.dtype)
+    return quad._replace(
+        mass=quad.mass * (1 + dispersion.mass * u[0]),
+        inertia=quad.inertia * (1 + dispersion.inertia * u[1:4]),
+        drag=quad.drag * (1 + dispersion.drag * u[4:7]),
+        rot_drag=quad.rot_drag * (1 + dispersion.rot_drag * u[7:10]),
+    )
 
 
 def draw_wave_phase(wave_key: Array, dtype) -> Array:
@@ -236,10 +292,11 @@ def _initial_controllers(est: InitialEstimates) -> tuple[RPCState, RACState]:
 def initial_state(params: Params, settings: Settings, wave_phase: Array) -> LoopState:
     """Initial augmented state for one sample with wave phases ``wave_phase`` (3,) rad."""
     ic, vp = params.initial, params.vessel
+    hover = ic.hover > 0.5
     vessel_pos, vessel_euler = ic.vessel_position, ic.vessel_euler
     vessel_vel, vessel_omega = ic.vessel_velocity, ic.vessel_omega
-    if settings.start == "hover" and settings.vessel_steady_speed:
-        vessel_vel = vessel_vel.at[:2].set(vp.thrust[:2] / vp.damping[:2])
+    steady = hover & (ic.vessel_steady_speed > 0.5)
+    vessel_vel = vessel_vel.at[:2].set(jnp.where(steady, vp.thrust[:2] / vp.damping[:2], vessel_vel[:2]))
     if settings.zero_mean_rates:  # MODEL_NOTES 4
         rate_off, disp_off = zero_mean_offsets(vp, wave_phase)
         vessel_vel = vessel_vel.at[2].add(rate_off[0])
@@ -248,18 +305,17 @@ def initial_state(params: Params, settings: Settings, wave_phase: Array) -> Loop
             vessel_pos = vessel_pos.at[2].add(disp_off[0])
             vessel_euler = vessel_euler.at[:2].add(disp_off[1:])
     vessel = VesselState(vessel_pos, vessel_euler, vessel_vel, vessel_omega)
-    if settings.start == "hover":  # MODEL_NOTES 21: level hover above the deck, moving with it
-        zero = jnp.zeros_like(ic.hover_height)
-        quad_euler = jnp.stack([zero, zero, vessel_euler[2]])
-        deck_velocity = rotation(vessel_euler) @ vessel_vel
-        quad = QuadState(
-            position=vessel_pos + jnp.stack([zero, zero, ic.hover_height]),
-            euler=quad_euler,
-            velocity=rotation(quad_euler).T @ deck_velocity,
-            omega=jnp.zeros_like(vessel_omega),
-        )
-    else:
-        quad = QuadState(ic.quad_position, ic.quad_euler, ic.quad_velocity, ic.quad_omega)
+    # MODEL_NOTES 21: a level hover above the deck, moving with it.
+    zero = jnp.zeros_like(ic.hover_height)
+    hover_euler = jnp.stack([zero, zero, vessel_euler[2]])
+    hover_quad = QuadState(
+        position=vessel_pos + jnp.stack([zero, zero, ic.hover_height]),
+        euler=hover_euler,
+        velocity=rmatvec(rotation(hover_euler), matvec(rotation(vessel_euler), vessel_vel)),
+        omega=jnp.zeros_like(vessel_omega),
+    )
+    explicit_quad = QuadState(ic.quad_position, ic.quad_euler, ic.quad_velocity, ic.quad_omega)
+    quad = jax.tree_util.tree_map(lambda h, e: jnp.where(hover, h, e), hover_quad, explicit_quad)
     rpc, rac = _initial_controllers(params.estimates)
     y = LoopState(quad, vessel, wind.zero_state(ic.hover_height.dtype), rpc, rac)
     # Start the command filter (23) on the initial attitude command so it has no start-up transient.
@@ -338,8 +394,19 @@ def vector_field(settings: Settings):
 
 def relative_state(y: LoopState) -> tuple[Array, Array, Array]:
     """Relative position (3,) m, inertial relative velocity (3,) m/s and relative attitude (3,) rad."""
-    vel = rotation(y.quad.euler) @ y.quad.velocity - rotation(y.vessel.euler) @ y.vessel.velocity
+    vel = matvec(rotation(y.quad.euler), y.quad.velocity) - matvec(rotation(y.vessel.euler), y.vessel.velocity)
     return y.quad.position - y.vessel.position, vel, y.quad.euler - y.vessel.euler
+
+
+def crossing(z0: Array, z1: Array, level: Array) -> tuple[Array, Array]:
+    """Whether a step from altitude ``z0`` to ``z1`` crosses down through ``level``, and where.
+
+    Returns ``(crossed, frac)`` with the crossing at ``t + frac dt`` by linear interpolation inside the
+    step (MODEL_NOTES 23); ``frac`` is in [0, 1].
+    """
+    crossed = (z0 > level) & (z1 <= level)
+    frac = jnp.clip((z0 - level) / jnp.where(crossed, z0 - z1, 1.0), 0.0, 1.0)
+    return crossed, frac
 
 
 def _is_diverged(y: LoopState) -> Array:
@@ -349,62 +416,98 @@ def _is_diverged(y: LoopState) -> Array:
     return ~finite | (tilt > DIVERGENCE_TILT_RAD) | (depth < -DIVERGENCE_DEPTH_M)
 
 
+class StepCarry(NamedTuple):
+    """The scan carry of one sample."""
+
+    y: LoopState
+    phase: Array  # () int32
+    status: Array  # () int32
+    touchdown: Touchdown
+    descent_time: Array  # () s
+    descent_rel_position: Array  # (3,) m
+    descent_by_timeout: Array  # () bool
+    dwell: Array  # () s inside the dwell tolerance
+    end_time: Array  # () s
+    wave_phase: Array  # (3,) rad
+
+
 def make_stepper(params: Params, settings: Settings, seed: Array, index: Array, record: bool = False):
     """The initial scan carry of one sample and its step function ``step(carry, i) -> (carry, out)``.
 
-    ``rollout`` scans ``step`` over ``i = 0 .. n_steps - 1``; tests call it step by step.
+    ``rollout`` scans ``step`` over ``i = 0 .. n_steps - 1``; tests call it step by step. A sample stops
+    advancing once it has landed, diverged or reached ``params.mission.time_limit``.
     """
     dtype = params.quad.mass.dtype
     dt = jnp.asarray(settings.dt, dtype)
-    wave_key, noise_key = sample_keys(seed, index)
+    wave_key, noise_key, dispersion_key = sample_keys(seed, index)
+    params = params._replace(quad=disperse(params.quad, params.dispersion, dispersion_key))
     wave_phase = draw_wave_phase(wave_key, dtype)
     y0 = initial_state(params, settings, wave_phase)
     f = vector_field(settings)
     noise_scale = jnp.sqrt(params.wind.noise_intensity / dt)  # MODEL_NOTES 9
-    phase0 = jnp.asarray(1 if settings.mode == "rac" else 0, jnp.int32)
+    mission = params.mission
+    if settings.mode == "mission":
+        phase0 = (mission.start_descent > 0.5).astype(jnp.int32)
+    else:
+        phase0 = jnp.asarray(1 if settings.mode == "rac" else 0, jnp.int32)
     nan = jnp.full((), jnp.nan, dtype)
     nan3 = jnp.full((3,), jnp.nan, dtype)
     rel0, _, _ = relative_state(y0)
     td0 = Touchdown(nan, nan3, nan3, nan3, nan3)
-    descent_t0 = jnp.where(phase0 == 1, jnp.zeros((), dtype), nan)
-    descent_p0 = jnp.where(phase0 == 1, rel0, nan3)
-    carry0 = (y0, phase0, jnp.asarray(RUNNING, jnp.int32), td0, descent_t0, descent_p0, wave_phase)
+    zero = jnp.zeros((), dtype)
+    carry0 = StepCarry(
+        y=y0, phase=phase0, status=jnp.asarray(RUNNING, jnp.int32), touchdown=td0,
+        descent_time=jnp.where(phase0 == 1, zero, nan), descent_rel_position=jnp.where(phase0 == 1, rel0, nan3),
+        descent_by_timeout=jnp.asarray(False), dwell=zero, end_time=zero, wave_phase=wave_phase,
+    )
 
-    def step(carry, i):
-        y, phase, status, td, d_time, d_pos, wave_phase = carry
+    def step(carry: StepCarry, i):
+        y, phase, status = carry.y, carry.phase, carry.status
         t = i.astype(dtype) * dt
         noise = noise_scale * jax.random.normal(jax.random.fold_in(noise_key, i), (6,), RANDOM_DTYPE).astype(dtype)
-        y_next, diag = rk4_step(f, t, y, dt, (params, noise, wave_phase, phase))
-        active = status == RUNNING
+        y_next, diag = rk4_step(f, t, y, dt, (params, noise, carry.wave_phase, phase))
+        active = (status == RUNNING) & (t + 0.5 * dt < mission.time_limit)
         pos0, vel0, eul0 = diag.rel_position, diag.rel_velocity, diag.rel_euler
         pos1, vel1, eul1 = relative_state(y_next)
         z_td = params.z_touchdown
-        crossed = active & (phase == 1) & (pos0[2] > z_td) & (pos1[2] <= z_td)
-        gap = pos0[2] - pos1[2]
-        frac = jnp.clip((pos0[2] - z_td) / jnp.where(crossed, gap, 1.0), 0.0, 1.0)  # MODEL_NOTES 23
+        crossed, frac = crossing(pos0[2], pos1[2], z_td)
+        crossed = active & (phase == 1) & crossed
         lerp = lambda a, b: a + frac * (b - a)  # noqa: E731
         td_now = Touchdown(t + frac * dt, lerp(pos0, pos1), lerp(vel0, vel1), lerp(eul0, eul1),
                            lerp(y.vessel.euler, y_next.vessel.euler))
-        td = jax.tree_util.tree_map(lambda new, old: jnp.where(crossed, new, old), td_now, td)
+        td = jax.tree_util.tree_map(lambda new, old: jnp.where(crossed, new, old), td_now, carry.touchdown)
         diverged = active & ~crossed & _is_diverged(y_next)
         advance = active & ~diverged
         y_new = jax.tree_util.tree_map(lambda n, o: jnp.where(advance, n, o), y_next, y)
         status = jnp.where(crossed, LANDED, jnp.where(diverged, DIVERGED, status)).astype(jnp.int32)
+        end_time = jnp.where(active, jnp.where(crossed, td_now.time, t + dt), carry.end_time)
+        carry = carry._replace(y=y_new, status=status, touchdown=td, end_time=end_time)
         if settings.mode == "mission":
-            switch = advance & (phase == 0) & (t + dt >= params.descent_time)
-            d_time = jnp.where(switch, t + dt, d_time)
-            d_pos = jnp.where(switch, pos1, d_pos)
-            phase = jnp.where(switch, 1, phase).astype(jnp.int32)
+            t1 = t + dt
+            inside = safe_norm(pos1 - params.rpc.position_setpoint) < mission.dwell_tolerance
+            dwell = jnp.where(inside & advance, carry.dwell + dt, jnp.where(advance, 0.0, carry.dwell))
+            dwelled = (dwell >= mission.dwell_time - 0.5 * dt) | (t1 >= mission.trigger_timeout - 0.5 * dt)
+            by_time = t1 >= mission.trigger_time - 0.5 * dt
+            ready = jnp.where(mission.use_dwell > 0.5, dwelled, by_time)
+            switch = advance & (phase == 0) & ready
+            timed_out = switch & (mission.use_dwell > 0.5) & (dwell < mission.dwell_time - 0.5 * dt)
+            carry = carry._replace(
+                phase=jnp.where(switch, 1, phase).astype(jnp.int32),
+                descent_time=jnp.where(switch, t1, carry.descent_time),
+                descent_rel_position=jnp.where(switch, pos1, carry.descent_rel_position),
+                descent_by_timeout=carry.descent_by_timeout | timed_out,
+                dwell=dwell,
+            )
         out = (y, diag) if record else None
-        return (y_new, phase, status, td, d_time, d_pos, wave_phase), out
+        return carry, out
 
     return carry0, step
 
 
-def outcome_of(carry) -> Outcome:
+def outcome_of(carry: StepCarry) -> Outcome:
     """The ``Outcome`` held in a scan carry."""
-    y, phase, status, td, d_time, d_pos, wave_phase = carry
-    return Outcome(y, status, phase, td, d_time, d_pos, wave_phase)
+    return Outcome(carry.y, carry.status, carry.phase, carry.touchdown, carry.descent_time,
+                   carry.descent_rel_position, carry.descent_by_timeout, carry.wave_phase, carry.end_time)
 
 
 def rollout(params: Params, settings: Settings, seed: Array, index: Array, record: bool = False):
@@ -419,3 +522,30 @@ def rollout(params: Params, settings: Settings, seed: Array, index: Array, recor
     if record and settings.record_every > 1:
         history = jax.tree_util.tree_map(lambda x: x[:: settings.record_every], history)
     return outcome_of(carry), history
+
+
+def rollout_outcome(params: Params, settings: Settings, seed: Array, index: Array, block: int = 100) -> Outcome:
+    """Like ``rollout`` without history, but stops once the sample is done.
+
+    Steps run in blocks of ``block`` under ``lax.scan`` inside a ``lax.while_loop`` that ends when the
+    sample has landed, diverged or reached its time limit; under ``vmap`` the loop runs until every
+    sample of the batch is done, and finished samples are frozen. Results equal ``rollout``'s bit for bit
+    (the extra steps of a finished sample change nothing). Not reverse-differentiable: use ``rollout``.
+    """
+    carry0, step = make_stepper(params, settings, seed, index)
+    n_blocks = -(-settings.n_steps // block)
+    dt = jnp.asarray(settings.dt, params.quad.mass.dtype)
+
+    def running(state):
+        b, carry = state
+        t = (b * block).astype(dt.dtype) * dt
+        return (b < n_blocks) & (carry.status == RUNNING) & (t + 0.5 * dt < params.mission.time_limit)
+
+    def body(state):
+        b, carry = state
+        steps = b * block + jnp.arange(block, dtype=jnp.int32)
+        carry, _ = jax.lax.scan(step, carry, steps)
+        return b + 1, carry
+
+    _, carry = jax.lax.while_loop(running, body, (jnp.asarray(0, jnp.int32), carry0))
+    return outcome_of(carry)

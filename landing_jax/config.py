@@ -32,6 +32,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "options.wave_amplitude": ("displacement", "acceleration"),
     "options.turbulence_coupling": ("drag", "force"),
     "initial.start": ("hover", "explicit"),
+    "mission.descent_trigger": ("time", "dwell"),
 }
 
 SEA_STATES = tuple(range(1, 9))
@@ -153,7 +154,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return key.split("."), value
 
 
-def _nest(path: list[str], value: Any) -> dict[str, Any]:
+def nest(path: list[str], value: Any) -> dict[str, Any]:
     tree: dict[str, Any] = {path[-1]: value}
     for part in reversed(path[:-1]):
         tree = {part: tree}
@@ -197,7 +198,7 @@ def load_config(
         config = merge(config, read_toml(path))
     for text in overrides:
         key_path, value = parse_override(text)
-        config = merge(config, _nest(key_path, value))
+        config = merge(config, nest(key_path, value))
     validate(config)
     return config
 
@@ -218,6 +219,7 @@ def validate(config: Config) -> None:
         "simulation.duration_s", "simulation.dt_s", "quadrotor.mass_kg", "quadrotor.gravity_m_per_s2",
         "wind.airspeed_mps", "saturation.torque_max_N_m", "initial.hover_height_m",
         "controller.estimates.mass_kg", "controller.rpc.max_tilt_rad", "mission.descent_trigger_time_s",
+        "mission.dwell_tolerance_m", "mission.dwell_timeout_s",
     ]
     positive += [k for k in flat if k.startswith(("controller.rpc.k", "controller.rpc.beta", "controller.rac."))]
     positive += ["controller.rpc.omega_n", "controller.rpc.damping_ratio"]
@@ -232,6 +234,12 @@ def validate(config: Config) -> None:
                 "controller.estimates.force_bound", "controller.estimates.torque_bound"]:
         _require(flat[key] >= 0, key, f"must be non-negative; got {flat[key]}")
     _require(flat["simulation.record_every"] >= 1, "simulation.record_every", "must be at least 1")
+    _require(flat["mission.dwell_time_s"] >= 0, "mission.dwell_time_s", "must be non-negative")
+    for key in ["dispersion.mass_fraction", "dispersion.inertia_fraction", "dispersion.drag_fraction",
+                "dispersion.rot_drag_fraction"]:
+        _require(0 <= flat[key] < 1, key, f"must be in [0, 1); got {flat[key]}")
+    _require(flat["sweep.samples"] >= 1, "sweep.samples", f"must be at least 1; got {flat['sweep.samples']}")
+    _require(flat["sweep.chunk_size"] >= 1, "sweep.chunk_size", f"must be at least 1; got {flat['sweep.chunk_size']}")
     _require(flat["controller.rpc.max_tilt_rad"] < math.pi / 2, "controller.rpc.max_tilt_rad",
              "must be below pi/2 rad")
     dt, duration = flat["simulation.dt_s"], flat["simulation.duration_s"]

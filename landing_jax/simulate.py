@@ -10,12 +10,9 @@ from typing import Any
 import jax
 import numpy as np
 
-from landing_jax import __version__
 from landing_jax import config as cfg
-from landing_jax.closed_loop import LANDED, STATUS_NAMES, Outcome, Params, Settings, build, rollout
-
-OPTION_KEYS = ("wave_amplitude", "zero_mean_rates", "centre_wave_displacement", "turbulence_coupling",
-               "disturbance_adaptation")
+from landing_jax.closed_loop import RUNNING, STATUS_NAMES, Outcome, Params, Settings, build, rollout
+from landing_jax.provenance import run_metadata
 
 
 @functools.lru_cache(maxsize=8)
@@ -62,28 +59,13 @@ def trajectory_arrays(outcome: Outcome, history: Any, params: Params, settings: 
     if settings.mode != "rac":
         arrays["relative_position_setpoint_m"] = params.rpc.position_setpoint
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    if int(outcome.status) == LANDED:  # the state is frozen after touchdown: cut the history there
-        end = int(min(n, np.searchsorted(t, float(outcome.touchdown.time)) + 1))
+    if int(outcome.status) != RUNNING:  # the state is frozen after touchdown or divergence: cut it there
+        end = int(min(n, np.searchsorted(t, float(outcome.end_time) - 1e-9) + 1))
         arrays = {k: (v[:end] if v.ndim and v.shape[0] == n and k not in _NOT_TIMED else v) for k, v in arrays.items()}
     return arrays
 
 
 _NOT_TIMED = ("wave_phase_rad", "relative_position_setpoint_m")
-
-
-def run_metadata(config: cfg.Config) -> dict[str, Any]:
-    """Provenance recorded in every result file: seed, dtype, step, options, versions, config hash."""
-    return {
-        "landing_jax_version": __version__,
-        "jax_version": jax.__version__,
-        "numpy_version": np.__version__,
-        "seed": config["simulation"]["seed"],
-        "dtype": config["simulation"]["dtype"],
-        "dt_s": config["simulation"]["dt_s"],
-        "options": {k: config["options"][k] for k in OPTION_KEYS},
-        "config_hash": cfg.config_hash(config),
-        "jax_default_prng_impl": str(jax.config.jax_default_prng_impl),
-    }
 
 
 def summarise(outcome: Outcome, arrays: dict[str, np.ndarray], config: cfg.Config) -> dict[str, Any]:
@@ -113,7 +95,8 @@ def summarise(outcome: Outcome, arrays: dict[str, np.ndarray], config: cfg.Confi
         }
     if np.isfinite(outcome.descent_time):
         summary["descent_start"] = {"time_s": float(outcome.descent_time),
-                                    "relative_position_m": np.asarray(outcome.descent_rel_position).tolist()}
+                                    "relative_position_m": np.asarray(outcome.descent_rel_position).tolist(),
+                                    "by_timeout": bool(outcome.descent_by_timeout)}
     summary.update(run_metadata(config))
     return summary
 

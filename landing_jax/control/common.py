@@ -25,7 +25,7 @@ def saturate(thrust_cmd: Array, torque_cmd: Array, bounds: SaturationBounds) -> 
 
 def safe_norm(x: Array) -> Array:
     """Euclidean norm whose gradient at zero is zero instead of NaN."""
-    sq = jnp.sum(x * x)
+    sq = x * x if x.ndim == 0 else sum(x[i] * x[i] for i in range(x.shape[0]))
     positive = sq > 0
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
 

@@ -16,6 +16,7 @@ from landing_jax.control.common import SaturationBounds, boundary_layer, safe_no
 from landing_jax.control.rpc import ControlOutput
 from landing_jax.physics.quadrotor import QuadState
 from landing_jax.physics.relative import RelativeMotion
+from landing_jax.physics.rotations import matvec
 from landing_jax.physics.vessel import VesselState
 
 
@@ -95,13 +96,13 @@ def rac_law(
 
     # Relative attitude, eqs. (42)-(46).
     s4 = (rel.quad_euler_rate - rel.vessel_euler_rate) + g.k7 * rel.euler  # eq. (42)
-    r4 = rel.quad_rate_inv @ s4
+    r4 = matvec(rel.quad_rate_inv, s4)
     w = quad.omega
     f2 = -w
     # Phi_4 = -S(W)L(W) + L[v], eq. (43) with MODEL_NOTES 18.
     v = (
-        rel.quad_rate_inv_dot @ (g.k7 * rel.euler)
-        + rel.quad_rate_inv @ (g.k7 * (rel.quad_euler_rate - rel.vessel_euler_rate))
+        matvec(rel.quad_rate_inv_dot, g.k7 * rel.euler)
+        + matvec(rel.quad_rate_inv, g.k7 * (rel.quad_euler_rate - rel.vessel_euler_rate))
         - rel.vessel_rate_accel
     )
     phi4_times_inertia = -jnp.cross(w, w * state.inertia_est) + v * state.inertia_est

@@ -15,6 +15,7 @@ from jax import Array
 from landing_jax.control.common import SaturationBounds, boundary_layer, safe_norm, saturate
 from landing_jax.physics.quadrotor import QuadState
 from landing_jax.physics.relative import RelativeMotion
+from landing_jax.physics.rotations import dot3, matvec
 
 
 class RPCState(NamedTuple):
@@ -141,14 +142,12 @@ def rpc_law(
     att_err = quad.euler - eta_d
     att_rate_err = rel.quad_euler_rate - x2
     s2 = att_rate_err + g.k3 * att_err  # eq. (20)
-    r2 = rel.quad_rate_inv @ s2  # R_r1^{-1} s_2
+    r2 = matvec(rel.quad_rate_inv, s2)  # R_r1^{-1} s_2
     f2 = -quad.omega  # F_2 = -L(Omega_1)
     # Phi2_hat = -S(W)L(W) + L[v], with v collecting the diagonal terms of eq. (24).
     v = (
-        rel.quad_rate_inv @ (g.k3 * att_rate_err)
-        + rel.quad_rate_inv_dot @ (g.k3 * att_err)
-        - rel.quad_rate_inv @ x2_dot
-        - rel.quad_rate_inv_dot @ x2
+        matvec(rel.quad_rate_inv, g.k3 * att_rate_err - x2_dot)
+        + matvec(rel.quad_rate_inv_dot, g.k3 * att_err - x2)
     )
     w = quad.omega
     phi2_times_inertia = -jnp.cross(w, w * state.inertia_est) + v * state.inertia_est
@@ -160,7 +159,7 @@ def rpc_law(
     h = rel.quad_rotation[:, 2]
     state_dot = RPCState(
         drag_est=g.k_sigma * (f1 * s1 - g.beta_sigma * state.drag_est),  # eq. (15)
-        mass_est=g.k_m * (jnp.dot(phi1, s1) - g.beta_m * state.mass_est),  # eq. (15)
+        mass_est=g.k_m * (dot3(phi1, s1) - g.beta_m * state.mass_est),  # eq. (15)
         force_bound=adapt_disturbance * g.k_d1 * (safe_norm(s1) - g.beta_d1 * state.force_bound),  # eq. (15)
         antiwindup_force=-g.kc2 * state.antiwindup_force + h * (thrust - thrust_cmd),  # eq. (16), note 13
         filter_pos=x2,  # eq. (23)

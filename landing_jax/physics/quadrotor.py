@@ -7,7 +7,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
-from landing_jax.physics.rotations import euler_rate_matrix, rotation, skew
+from landing_jax.physics.rotations import euler_rate_matrix, matvec, rmatvec, rotation
 
 
 class QuadState(NamedTuple):
@@ -58,15 +58,15 @@ def quad_derivative(
     velocity_dot = (
         -jnp.cross(state.omega, state.velocity)
         + (force - params.drag * state.velocity + force_dist) / params.mass
-        - rot.T @ gravity
+        - rmatvec(rot, gravity)
     )
     # eq. (2): I W' + S(W) I W = tau - K_r W + d_m
     omega_dot = (
-        torque - params.rot_drag * state.omega + torque_dist - skew(state.omega) @ (params.inertia * state.omega)
+        torque - params.rot_drag * state.omega + torque_dist - jnp.cross(state.omega, params.inertia * state.omega)
     ) / params.inertia
     return QuadState(
-        position=rot @ state.velocity,  # eq. (1)
-        euler=euler_rate_matrix(state.euler) @ state.omega,  # eq. (1)
+        position=matvec(rot, state.velocity),  # eq. (1)
+        euler=matvec(euler_rate_matrix(state.euler), state.omega),  # eq. (1)
         velocity=velocity_dot,
         omega=omega_dot,
     )

@@ -16,6 +16,7 @@ from landing_jax.physics.rotations import (
     euler_rate_matrix,
     euler_rate_matrix_inv,
     euler_rate_matrix_inv_dot,
+    matvec,
     rotation,
 )
 from landing_jax.physics.vessel import VesselState
@@ -53,18 +54,19 @@ def relative_motion(
 ) -> RelativeMotion:
     """Relative kinematics (6) and the known vessel terms of (8) from the two body states."""
     rot1, rot2 = rotation(quad.euler), rotation(vessel.euler)
-    quad_velocity = rot1 @ quad.velocity
-    vessel_velocity = rot2 @ vessel.velocity
-    quad_euler_rate = euler_rate_matrix(quad.euler) @ quad.omega
-    vessel_euler_rate = euler_rate_matrix(vessel.euler) @ vessel.omega
+    quad_velocity = matvec(rot1, quad.velocity)
+    vessel_velocity = matvec(rot2, vessel.velocity)
+    quad_euler_rate = matvec(euler_rate_matrix(quad.euler), quad.omega)
+    vessel_euler_rate = matvec(euler_rate_matrix(vessel.euler), vessel.omega)
     rinv = euler_rate_matrix_inv(quad.euler)
     rinv_dot = euler_rate_matrix_inv_dot(quad.euler, quad_euler_rate)
     # R_t2' V_2 = R_t2 S(Omega_2) V_2
-    vessel_accel = rot2 @ (jnp.cross(vessel.omega, vessel.velocity) + vessel_velocity_bar)
+    vessel_accel = matvec(rot2, jnp.cross(vessel.omega, vessel.velocity) + vessel_velocity_bar)
     # R_r12' Omega_2 = (R_r1^-1)' R_r2 Omega_2 + R_r1^-1 R_r2' Omega_2; R_r12 = R_r1^-1 R_r2
-    _, rr2_dot_omega = jax.jvp(lambda e: euler_rate_matrix(e) @ vessel.omega, (vessel.euler,), (vessel_euler_rate,))
-    rr2_omega_bar = euler_rate_matrix(vessel.euler) @ vessel_omega_bar
-    vessel_rate_accel = rinv_dot @ vessel_euler_rate + rinv @ (rr2_dot_omega + rr2_omega_bar)
+    _, rr2_dot_omega = jax.jvp(lambda e: matvec(euler_rate_matrix(e), vessel.omega), (vessel.euler,),
+                               (vessel_euler_rate,))
+    rr2_omega_bar = matvec(euler_rate_matrix(vessel.euler), vessel_omega_bar)
+    vessel_rate_accel = matvec(rinv_dot, vessel_euler_rate) + matvec(rinv, rr2_dot_omega + rr2_omega_bar)
     return RelativeMotion(
         quad_rotation=rot1,
         vessel_rotation=rot2,

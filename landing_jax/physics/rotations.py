@@ -12,6 +12,25 @@ import jax.numpy as jnp
 from jax import Array
 
 
+def matvec(m: Array, v: Array) -> Array:
+    """``m @ v`` for a (3, 3) matrix, written elementwise.
+
+    A fixed summation order makes results independent of the batch size (XLA may lower a batched
+    ``dot`` differently for different batch shapes), and is faster than a dot for 3 x 3 on CPU.
+    """
+    return m[:, 0] * v[0] + m[:, 1] * v[1] + m[:, 2] * v[2]
+
+
+def rmatvec(m: Array, v: Array) -> Array:
+    """``m.T @ v`` for a (3, 3) matrix, written elementwise."""
+    return m[0] * v[0] + m[1] * v[1] + m[2] * v[2]
+
+
+def dot3(a: Array, b: Array) -> Array:
+    """``a . b`` for (3,) vectors in a fixed order."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
 def skew(w: Array) -> Array:
     """Skew-symmetric matrix ``S(w)`` with ``S(w) a = w x a``; ``w`` (3,) -> (3, 3)."""
     zero = jnp.zeros_like(w[0])

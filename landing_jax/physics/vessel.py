@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from landing_jax.physics.rotations import euler_rate_matrix, rotation
+from landing_jax.physics.rotations import euler_rate_matrix, matvec, rotation
 
 # Table 2: sample amplitudes (heave m, roll deg, pitch deg) and frequencies (Hz), [heave, roll, pitch].
 TABLE2_AMPLITUDE = {2: (0.137, 0.216, 0.399), 6: (1.652, 2.59, 4.791)}
@@ -92,7 +92,8 @@ def wave_acceleration_amplitude(amplitude: np.ndarray, frequency: np.ndarray, mo
 
 def translational_disturbance(t: Array, params: VesselParams) -> Array:
     """``d_t(t)`` of Section 5.1, (3,): ``[d_t1 N, d_t2 N, d_t3 m/s^2]``."""
-    value = jnp.sum(params.dist_amp * jnp.sin(params.dist_freq * t))
+    terms = params.dist_amp * jnp.sin(params.dist_freq * t)
+    value = terms[0] + terms[1]
     return jnp.stack([value, value, value])
 
 
@@ -128,8 +129,8 @@ def vessel_derivative(t: Array, state: VesselState, params: VesselParams, phase:
     d_t_accel = jnp.stack([d_t[0] / params.inertia[0], d_t[1] / params.inertia[1], d_t[2]])
     d_s_accel = jnp.stack([params.rot_dist[0], params.rot_dist[1], params.rot_dist[2] / params.inertia[2]])
     return VesselState(
-        position=rotation(state.euler) @ state.velocity,  # eq. (4)
-        euler=euler_rate_matrix(state.euler) @ state.omega,  # eq. (4), R_r2 (MODEL_NOTES 1)
+        position=matvec(rotation(state.euler), state.velocity),  # eq. (4)
+        euler=matvec(euler_rate_matrix(state.euler), state.omega),  # eq. (4), R_r2 (MODEL_NOTES 1)
         velocity=v_bar + d_t_accel,  # eq. (5)
         omega=omega_bar + d_s_accel,  # eq. (5)
     )

@@ -54,9 +54,17 @@ class WindParams(NamedTuple):
     gust_freq: Array
 
 
+def _rowsum(x: Array) -> Array:
+    """Sum over the last (static, small) axis in a fixed order."""
+    total = x[..., 0]
+    for k in range(1, x.shape[-1]):
+        total = total + x[..., k]
+    return total
+
+
 def _companion(state: Array, coeffs: Array, u: Array) -> Array:
     """Controllable canonical form ``x' = A x + B u`` for one channel; ``coeffs`` low order first."""
-    last = u - jnp.sum(coeffs * state, axis=-1)
+    last = u - _rowsum(coeffs * state)
     return jnp.concatenate([state[..., 1:], last[..., None]], axis=-1)
 
 
@@ -88,7 +96,7 @@ def turbulence(state: WindState, params: WindParams) -> Array:
     """Filter outputs ``sigma sqrt(q) N(s)/D(s) w`` for the six channels, (6,)."""
     _, num2, _, num3 = filter_coefficients(params)
     q = params.airspeed / params.length_scale
-    raw = jnp.concatenate([jnp.sum(num2 * state.second, -1), jnp.sum(num3 * state.third, -1)])
+    raw = jnp.concatenate([_rowsum(num2 * state.second), _rowsum(num3 * state.third)])
     return params.sigma * jnp.sqrt(q) * raw[jnp.asarray(CHANNEL_ORDER)]
 
 

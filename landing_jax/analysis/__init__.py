@@ -1,0 +1,1 @@
+"""Analysis of results: landing statistics and gain sensitivities."""

@@ -1,0 +1,89 @@
+"""Landing-point statistics with confidence intervals, for scatter studies like the paper's Fig. 8."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+RADII_M = (0.2, 0.45)  # the paper's landing-point boundaries (Fig. 8), m
+Z95 = 1.959963984540054  # two-sided 95 % normal quantile
+
+
+def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (valid also at 0 and ``trials``)."""
+    if trials <= 0:
+        return (math.nan, math.nan)
+    p = successes / trials
+    denom = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _num(x: Any) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def landing_statistics(
+    status: Sequence[str], x: np.ndarray, y: np.ndarray, touchdown_time: np.ndarray,
+    touchdown_speed: np.ndarray, radii: Sequence[float] = RADII_M,
+) -> dict[str, Any]:
+    """Statistics of one scenario.
+
+    Args:
+        status: (N,) per-sample status strings.
+        x, y: (N,) landing point relative to the deck centre (inertial), m; NaN when not landed.
+        touchdown_time: (N,) s.   touchdown_speed: (N,) vertical speed relative to the deck, m/s.
+
+    Returns:
+        Counts of each status, the mean, standard deviation (ddof=1) and covariance of the landed
+        points, radius percentiles ``r50``, ``r95`` and maximum, and for each radius the fraction of
+        ALL samples landing inside it (a sample that did not land counts as outside) with its Wilson
+        95 % interval. Undefined values are None.
+    """
+    status = np.asarray(status, dtype=object)
+    landed = status == "landed"
+    n, k = len(status), int(landed.sum())
+    px, py = np.asarray(x, float)[landed], np.asarray(y, float)[landed]
+    radius = np.hypot(px, py)
+    stats: dict[str, Any] = {
+        "samples": n,
+        "landed": k,
+        "no_touchdown": int((status == "no_touchdown").sum()),
+        "diverged": int((status == "diverged").sum()),
+    }
+    if k:
+        pts = np.stack([px, py], axis=1)
+        stats["mean_xy"] = pts.mean(0).tolist()
+        stats["std_xy"] = pts.std(0, ddof=1).tolist() if k > 1 else [None, None]
+        stats["cov_xy"] = np.cov(pts.T, ddof=1).tolist() if k > 1 else None
+        stats["r50"] = float(np.percentile(radius, 50))
+        stats["r95"] = float(np.percentile(radius, 95))
+        stats["r_max"] = float(radius.max())
+        stats["touchdown_time_median"] = _num(np.median(np.asarray(touchdown_time, float)[landed]))
+        stats["touchdown_speed_median"] = _num(np.median(np.asarray(touchdown_speed, float)[landed]))
+    else:
+        for key in ("mean_xy", "std_xy", "cov_xy", "r50", "r95", "r_max", "touchdown_time_median",
+                    "touchdown_speed_median"):
+            stats[key] = None
+    stats["within"] = {}
+    for r in radii:
+        inside = int((radius <= r).sum())
+        lo, hi = wilson_interval(inside, n)
+        stats["within"][f"{r:g}"] = {"fraction": inside / n if n else None, "ci95": [lo, hi]}
+    return stats
+
+
+def scenario_statistics(columns: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """``landing_statistics`` of a table of per-sample columns (``status``, ``x``, ``y``, ...)."""
+    stats = landing_statistics(columns["status"], columns["x"], columns["y"], columns["touchdown_time"],
+                               columns["touchdown_speed"])
+    descents = np.isfinite(np.asarray(columns["descent_time"], float))
+    hover = np.asarray(columns["hover_error"], float)[descents]
+    stats["hover_error_median"] = _num(np.median(hover)) if hover.size else None
+    stats["descent_timeouts"] = int(np.asarray(columns["descent_by_timeout"], bool).sum())
+    return stats

@@ -1,0 +1,1 @@
+"""Monte-Carlo sweeps: studies of scenarios, the batched engine and the resumable driver."""

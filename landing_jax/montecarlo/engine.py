@@ -1,0 +1,155 @@
+"""The batched engine: ``jit(vmap(rollout_outcome))`` over sample indices, one compile per settings group.
+
+All scenarios of a study that share the static settings (step, dtype, options) run through ONE
+compiled function: start mode, trigger, time limit, sea state, wind and WDAE are array parameters.
+Batches are padded to a multiple of ``LANE_PAD`` samples, which keeps every sample on the same
+vectorised code path, so a sample's result is bitwise independent of the batch and chunk size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from landing_jax.closed_loop import LANDED, STATUS_NAMES, Outcome, Params, Settings, build, rollout_outcome
+from landing_jax.montecarlo.study import Scenario
+from landing_jax.physics.rotations import rotation
+
+LANE_PAD = 32
+
+COLUMNS = (
+    "scenario", "sample", "status", "x", "y", "radius", "x_deck", "y_deck", "touchdown_time",
+    "touchdown_speed", "rel_roll", "rel_pitch", "rel_yaw", "hover_error_x", "hover_error_y", "hover_error_z",
+    "hover_error", "descent_time", "descent_by_timeout", "end_time", "wave_phase_heave", "wave_phase_roll",
+    "wave_phase_pitch",
+)
+
+
+def scenario_model(scenario: Scenario, n_steps: int | None = None, mode: str = "mission") -> tuple[Params, Settings]:
+    """Parameters and settings of a scenario for the batched engine.
+
+    ``mode="mission"`` is the general code path (any start, phase switch by parameters); a group of
+    scenarios that all hover-start (or all approach only) can use ``"rac"`` (``"rpc"``), which compiles
+    and runs faster. ``n_steps`` (default: the scenario's own) is the static horizon of the compiled
+    function; each sample still stops at its scenario's ``duration_s`` (``params.mission.time_limit``).
+    """
+    params, settings = build(scenario.config)
+    settings = dataclasses.replace(settings, mode=mode, record_every=1,
+                                   n_steps=settings.n_steps if n_steps is None else n_steps)
+    return params, settings
+
+
+def group_key(settings: Settings) -> Settings:
+    """Scenarios whose settings agree up to the horizon and mode share one compiled function."""
+    return dataclasses.replace(settings, n_steps=0, mode="")
+
+
+def group_models(scenarios: tuple[Scenario, ...]) -> dict[str, tuple[Params, Settings]]:
+    """Engine models of all scenarios, one shared settings (mode, horizon) per group."""
+    own = {s.name: build(s.config)[1] for s in scenarios}
+    groups: dict[Settings, list[Scenario]] = {}
+    for s in scenarios:
+        groups.setdefault(group_key(own[s.name]), []).append(s)
+    models = {}
+    for members in groups.values():
+        modes = {own[s.name].mode for s in members}
+        mode = modes.pop() if len(modes) == 1 else "mission"
+        horizon = max(own[s.name].n_steps for s in members)
+        for s in members:
+            models[s.name] = scenario_model(s, horizon, mode)
+    return models
+
+
+@functools.lru_cache(maxsize=16)
+def compiled_batch(settings: Settings):
+    """``jit`` of ``f(params, seed, indices (B,)) -> Outcome`` batched over samples."""
+    return jax.jit(jax.vmap(lambda params, seed, index: rollout_outcome(params, settings, seed, index),
+                            in_axes=(None, None, 0)))
+
+
+_EXECUTABLES: dict[tuple, Any] = {}
+
+
+def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, float]:
+    """The ahead-of-time compiled batch function for ``settings`` and a padded batch of ``batch``.
+
+    Compiled once per (settings, batch, parameter shapes) and kept for the process; returns the
+    executable and the seconds spent compiling it now (0.0 when it was cached).
+    """
+    leaves, treedef = jax.tree_util.tree_flatten(params)
+    key = (settings, batch, treedef, tuple((x.shape, str(x.dtype)) for x in leaves))
+    if key in _EXECUTABLES:
+        return _EXECUTABLES[key], 0.0
+    t0 = time.perf_counter()
+    abstract = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), params)
+    compiled = compiled_batch(settings).lower(
+        abstract, jax.ShapeDtypeStruct((), jnp.uint32), jax.ShapeDtypeStruct((batch,), jnp.int32)).compile()
+    _EXECUTABLES[key] = compiled
+    return compiled, time.perf_counter() - t0
+
+
+def padded_size(n: int) -> int:
+    """``n`` rounded up to a multiple of ``LANE_PAD``."""
+    return -(-n // LANE_PAD) * LANE_PAD
+
+
+def padded(indices: np.ndarray, size: int | None = None) -> np.ndarray:
+    """Pad an index batch to ``size`` (default ``padded_size(len)``) by repeating its last index."""
+    n = len(indices)
+    size = padded_size(n) if size is None else size
+    return np.concatenate([indices, np.full(size - n, indices[-1], indices.dtype)])
+
+
+def run_batch(params: Params, settings: Settings, seed: int, indices: np.ndarray, size: int | None = None) -> Outcome:
+    """Outcomes (NumPy) of the samples ``indices`` (global indices within the scenario).
+
+    The batch is padded to ``size`` samples (default: the next multiple of ``LANE_PAD``).
+    """
+    idx = padded(np.asarray(indices, np.int32), size)
+    fn, _ = executable(params, settings, len(idx))
+    out = fn(params, jnp.asarray(seed, jnp.uint32), jnp.asarray(idx))
+    n = len(indices)
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], jax.device_get(out))
+
+
+def outcome_columns(outcome: Outcome, scenario: str, indices: np.ndarray,
+                    setpoint: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-sample result columns (``COLUMNS``) of a batch.
+
+    ``setpoint`` (3,) m is the RPC hover point ``xi_d``: the hover error is the relative position at
+    the start of the descent minus it.
+    """
+    td = outcome.touchdown
+    landed = outcome.status == LANDED
+    pos = np.where(landed[:, None], td.rel_position, np.nan)
+    vessel_euler = np.where(landed[:, None], td.vessel_euler, 0.0)
+    rot = np.asarray(jax.vmap(rotation)(jnp.asarray(vessel_euler, jnp.float64 if pos.dtype == np.float64
+                                                     else jnp.float32)))
+    deck = np.einsum("nji,nj->ni", rot, np.nan_to_num(pos))  # R_t2^T xi: landing point in the deck frame
+    deck[~landed] = np.nan
+    hover = outcome.descent_rel_position - np.asarray(setpoint)
+    return {
+        "scenario": np.full(len(indices), scenario, dtype=object),
+        "sample": np.asarray(indices, np.int64),
+        "status": np.array([STATUS_NAMES[int(s)] for s in outcome.status], dtype=object),
+        "x": pos[:, 0], "y": pos[:, 1], "radius": np.hypot(pos[:, 0], pos[:, 1]),
+        "x_deck": deck[:, 0], "y_deck": deck[:, 1],
+        "touchdown_time": np.where(landed, td.time, np.nan),
+        "touchdown_speed": np.where(landed, -td.rel_velocity[:, 2], np.nan),
+        "rel_roll": np.where(landed, td.rel_euler[:, 0], np.nan),
+        "rel_pitch": np.where(landed, td.rel_euler[:, 1], np.nan),
+        "rel_yaw": np.where(landed, td.rel_euler[:, 2], np.nan),
+        "hover_error_x": hover[:, 0], "hover_error_y": hover[:, 1], "hover_error_z": hover[:, 2],
+        "hover_error": np.linalg.norm(hover, axis=-1),
+        "descent_time": outcome.descent_time,
+        "descent_by_timeout": np.asarray(outcome.descent_by_timeout, bool),
+        "end_time": outcome.end_time,
+        "wave_phase_heave": outcome.wave_phase[:, 0], "wave_phase_roll": outcome.wave_phase[:, 1],
+        "wave_phase_pitch": outcome.wave_phase[:, 2],
+    }

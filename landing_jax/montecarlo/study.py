@@ -1,0 +1,138 @@
+"""A study: a base configuration, named scenarios that override it, and the sample plan.
+
+Study files are TOML: top-level tables form the base configuration (merged onto the built-in
+default), ``[sweep]`` holds ``samples`` and ``chunk_size``, and each ``[[scenarios]]`` entry has a
+``name`` and an ``overrides`` table of dotted keys.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import re
+from collections.abc import Iterable
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from landing_jax import config as cfg
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover
+    import tomli as tomllib  # type: ignore[no-redef]
+
+_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """One scenario: its name and its full, validated configuration."""
+
+    name: str
+    config: dict
+
+    @property
+    def start(self) -> str:
+        """``"hover"`` (RAC from hover), ``"mission"`` (RPC then RAC) or ``"approach"`` (RPC only)."""
+        return {"rac": "hover", "mission": "mission", "rpc": "approach"}[self.config["simulation"]["mode"]]
+
+    def describe(self) -> dict[str, Any]:
+        """Scenario metadata recorded in ``summary.json``."""
+        from landing_jax.physics.vessel import sea_state_motion
+
+        sea_state = self.config["vessel"]["sea_state"]
+        return {
+            "sea_state": sea_state,
+            "sea_state_extrapolated": sea_state_motion(sea_state)[2],
+            "wind_steady": self.config["wind"]["steady"],
+            "wind_sigma": self.config["wind"]["sigma"],
+            "wdae": not self.config["options"]["disturbance_adaptation"],
+            "start": self.start,
+            "duration_s": self.config["simulation"]["duration_s"],
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class Study:
+    """Scenarios and the sample plan shared by all of them."""
+
+    base: dict
+    scenarios: tuple[Scenario, ...]
+    samples: int
+    chunk_size: int
+    seed: int
+
+    def fingerprint(self) -> dict[str, Any]:
+        """Everything that determines the results (used to refuse a mismatched ``--resume``)."""
+        return {
+            "scenarios": {s.name: s.config for s in self.scenarios},
+            "samples": self.samples,
+            "chunk_size": self.chunk_size,
+            "seed": self.seed,
+        }
+
+
+def default_study_text() -> str:
+    """The built-in paper study (``configs/paper/fig8.toml``)."""
+    return resources.files("landing_jax").joinpath("defaults/fig8.toml").read_text()
+
+
+def load_study(
+    path: str | Path | None = None,
+    overrides: Iterable[str] = (),
+    samples: int | None = None,
+    chunk_size: int | None = None,
+) -> Study:
+    """Read a study file (default: the built-in Fig. 8 study) and validate every scenario.
+
+    ``overrides`` (``section.key=value``) apply to the base and therefore to every scenario, after
+    the scenario's own overrides; ``samples`` and ``chunk_size`` replace the file's ``[sweep]`` values.
+    """
+    raw = tomllib.loads(default_study_text()) if path is None else cfg.read_toml(path)
+    entries = raw.pop("scenarios", None)
+    base = cfg.merge(cfg.default_config(), raw)
+    extra = list(overrides)
+    if samples is not None:
+        extra.append(f"sweep.samples={samples}")
+    if chunk_size is not None:
+        extra.append(f"sweep.chunk_size={chunk_size}")
+    if entries is None:  # a plain config: one scenario named after the file
+        entries = [{"name": Path(path).stem if path else "default", "overrides": {}}]
+    if not isinstance(entries, list) or not entries:
+        raise cfg.ConfigError("study key 'scenarios' must be a non-empty array of tables")
+    scenarios, names = [], set()
+    for k, entry in enumerate(entries):
+        if not isinstance(entry, dict) or set(entry) - {"name", "overrides"} or "name" not in entry:
+            raise cfg.ConfigError(f"study scenario {k + 1} must be a table with 'name' and 'overrides' only")
+        name = entry["name"]
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise cfg.ConfigError(f"study scenario {k + 1} has an invalid name {name!r} (letters, digits, _ . -)")
+        if name in names:
+            raise cfg.ConfigError(f"study scenario name '{name}' is used twice")
+        names.add(name)
+        scen_over = entry.get("overrides", {})
+        if not isinstance(scen_over, dict):
+            raise cfg.ConfigError(f"study scenario '{name}': 'overrides' must be a table of dotted keys")
+        config = copy.deepcopy(base)
+        for key, value in _flat_overrides(scen_over).items():
+            try:
+                config = cfg.merge(config, cfg.nest(key.split("."), value))
+            except cfg.ConfigError as err:
+                raise cfg.ConfigError(f"study scenario '{name}': {err}") from None
+        config = cfg.load_config(None, extra, base=config)
+        scenarios.append(Scenario(name, config))
+    first = scenarios[0].config
+    return Study(base=cfg.load_config(None, extra, base=base), scenarios=tuple(scenarios),
+                 samples=first["sweep"]["samples"], chunk_size=first["sweep"]["chunk_size"],
+                 seed=first["simulation"]["seed"])
+
+
+def _flat_overrides(tree: dict, prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flat_overrides(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
