@@ -8,16 +8,44 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from typer.core import TyperGroup
 
-from landing_jax.config import ConfigError, load_config
+from landing_jax.config import ConfigError, load_config, stability_violations
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+# The click exception classes typer raises (its own copy in recent typer, click's in older ones).
+_CLICK_EXCEPTION = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+
+
+class _OneLineErrors(TyperGroup):
+    """Report a command-line usage error (bad option value, unknown option, missing argument) as one
+    ``error: ...`` line with exit status 2, like a configuration error, instead of a usage box."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            result = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except _CLICK_EXCEPTION as err:
+            if type(err).__name__ == "NoArgsIsHelpError":  # no arguments at all: show the help
+                return super().main(args, prog_name, complete_var, standalone_mode=True, **extra)
+            message = " ".join(err.format_message().split())
+            typer.echo(f"error: {message}", err=True)
+            sys.exit(err.exit_code)
+        except typer.Abort:
+            typer.echo("error: aborted", err=True)
+            sys.exit(1)
+        sys.exit(result if isinstance(result, int) else 0)
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, cls=_OneLineErrors,
                   help="Monte-Carlo engine for quadrotor landing on a vessel (saturated adaptive SMC).")
 
 ConfigArg = Annotated[Path | None, typer.Argument(help="TOML config; omitted = the built-in default.")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a key: section.key=value.")]
 SeedOpt = Annotated[int | None, typer.Option("--seed", help="Master seed (default: simulation.seed).")]
 X64Opt = Annotated[bool, typer.Option("--x64", help="Run in float64 (same as simulation.dtype=float64).")]
+UnstableOpt = Annotated[bool, typer.Option(
+    "--allow-unstable", help="Run gains that break the stability conditions of Theorems 1-2 (with a warning).")]
 
 
 @app.callback()
@@ -43,6 +71,23 @@ def _config(config: Path | None, overrides: list[str] | None, seed: int | None, 
         fail(str(err))
 
 
+def _check_stability(configs: dict[str, dict], allow_unstable: bool) -> None:
+    """Refuse (exit 2) gains that break a stability condition, or warn with ``--allow-unstable``.
+
+    ``configs`` maps a scenario name (``""`` for a single run) to its configuration; one line either way.
+    """
+    found = [(name, v) for name, c in configs.items() for v in stability_violations(c)]
+    if not found:
+        return
+    name, first = found[0]
+    where = f"scenario '{name}': " if name else ""
+    more = f" (and {len(found) - 1} more)" if len(found) > 1 else ""
+    if allow_unstable:
+        typer.echo(f"warning: {where}{first}{more}; running anyway (--allow-unstable)", err=True)
+    else:
+        fail(f"{where}{first}{more}; pass --allow-unstable to run it anyway")
+
+
 @app.command()
 def simulate(
     config: ConfigArg = None,
@@ -51,9 +96,11 @@ def simulate(
     set_: SetOpt = None,
     x64: X64Opt = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")] = False,
+    allow_unstable: UnstableOpt = False,
 ) -> None:
     """Run one trajectory; write trajectory.npz, summary.json and figures to --out."""
     cfg = _config(config, set_, seed, x64)
+    _check_stability({"": cfg}, allow_unstable)
     from landing_jax.simulate import simulate as run
 
     try:
@@ -78,6 +125,9 @@ def sweep(
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep in --out.")] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
+    allow_unstable: UnstableOpt = False,
+    dry_run: Annotated[bool, typer.Option(
+        "--dry-run", help="Print the plan and estimates; run, write and compile nothing.")] = False,
 ) -> None:
     """Monte-Carlo sweep: N samples per scenario; writes landings.csv, summary.json and plots to --out."""
     from landing_jax.montecarlo.driver import SweepError, plan, run_sweep
@@ -95,6 +145,15 @@ def sweep(
         study = load_study(config, extra, samples=samples, chunk_size=chunk_size)
     except ConfigError as err:
         fail(str(err))
+    _check_stability({s.name: s.config for s in study.scenarios}, allow_unstable)
+    if dry_run:
+        from landing_jax.montecarlo.driver import dry_run as make_plan
+
+        try:
+            _print_plan(make_plan(study, out, resume=resume))
+        except SweepError as err:
+            fail(str(err))
+        return
     try:
         summary = run_sweep(study, out, resume=resume, progress=not no_progress, plots=not no_plots)
     except SweepError as err:
@@ -123,6 +182,26 @@ def _fmt(x) -> str:
     return "  n/a" if x is None else f"{x:.3f}"
 
 
+def _print_plan(p: dict) -> None:
+    """The ``sweep --dry-run`` report."""
+    typer.echo(f"plan: {len(p['scenarios'])} scenario(s) x {p['samples_per_scenario']} samples = {p['samples']} "
+               f"samples, seed {p['seed']}, {'/'.join(p['dtypes'])}, dt {'/'.join(f'{d:g}' for d in p['dt_s'])} s")
+    for s in p["scenarios"]:
+        wind = f"wind {s['wind_steady']:g} N, sigma {s['wind_sigma']:g}" + (
+            f" (condition {s['wind_condition']})" if s["wind_condition"] else "")
+        typer.echo(f"  {s['name']:22s} start {s['start']:8s} sea state {s['sea_state']}  {wind:34s} "
+                   f"WDAE {'yes' if s['wdae'] else 'no ':3s}  {s['duration_s']:g} s ({s['steps']} steps)  "
+                   f"{s['chunks']} chunk(s)")
+    typer.echo(f"chunks: {p['chunks']} of {p['chunk_size']} samples (batches padded to {p['batch']}); "
+               f"{p['chunks_saved']} already saved, {p['chunks_to_run']} to run; "
+               f"{p['executables']} executable(s) to compile")
+    e = p["estimate"]
+    typer.echo(f"estimate (from a fixed cost per sample and step, not a measurement): compile ~{e['compile_s']:.0f} s, "
+               f"run <= {e['run_s_max']:.{0 if e['run_s_max'] >= 10 else 1}f} s, "
+               f"peak memory ~{e['peak_memory_mb']:.0f} MB")
+    typer.echo(f"dry run: nothing run or written ({p['out']})")
+
+
 @app.command()
 def plot(directory: Annotated[Path, typer.Argument(help="A sweep output directory.")]) -> None:
     """Redraw a sweep's plots from its landings.csv and summary.json."""
@@ -138,6 +217,135 @@ def plot(directory: Annotated[Path, typer.Argument(help="A sweep output director
         fail(f"cannot read the sweep in '{directory}': {err}")
     paths = plot_sweep(landings, summary, directory)
     typer.echo(f"wrote {len(paths)} figures to {directory}")
+
+
+def _scenario(config: Path | None, scenario: str | None, overrides: list[str], default: str = "w1_ss2"):
+    from landing_jax.montecarlo.study import load_study
+
+    try:
+        study = load_study(config, overrides)
+    except ConfigError as err:
+        fail(str(err))
+    names = [s.name for s in study.scenarios]
+    wanted = scenario or (default if default in names else names[0])
+    if wanted not in names:
+        fail(f"unknown scenario '{wanted}'; the study has: {', '.join(names)}")
+    return study.scenarios[names.index(wanted)]
+
+
+def _extra(set_: list[str] | None, seed: int | None, x64: bool) -> list[str]:
+    extra = list(set_ or [])
+    if seed is not None:
+        extra.append(f"simulation.seed={seed}")
+    if x64:
+        extra.append('simulation.dtype="float64"')
+    return extra
+
+
+ParamsOpt = Annotated[str | None, typer.Option("--params", help="Comma-separated paper names or config keys.")]
+MetricOpt = Annotated[str, typer.Option("--metric", help="mean_sq_radius, mean_radius, mean_touchdown_speed, "
+                                                          "fraction_within, landing_cost.")]
+ScenarioOpt = Annotated[str | None, typer.Option("--scenario", help="Scenario of a study (default w1_ss2).")]
+
+
+@app.command()
+def sensitivity(
+    config: ConfigArg = None,
+    params: ParamsOpt = None,
+    metric: MetricOpt = "mean_sq_radius",
+    samples: Annotated[int, typer.Option("--samples", help="Samples (common random numbers).")] = 64,
+    check: Annotated[bool, typer.Option("--check", help="Compare with central finite differences.")] = False,
+    mode: Annotated[str, typer.Option("--mode", help="auto, forward or reverse.")] = "auto",
+    radius: Annotated[float, typer.Option("--radius", help="Radius of fraction_within, m.")] = 0.2,
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("results/sensitivity"),
+    scenario: ScenarioOpt = None,
+    seed: SeedOpt = None,
+    set_: SetOpt = None,
+    x64: X64Opt = False,
+) -> None:
+    """Derivatives of a landing metric over a Monte-Carlo batch with respect to gains (jax.grad)."""
+    from landing_jax.analysis.sensitivity import RAC_GAINS, MetricSpec, run_sensitivity
+    from landing_jax.plotting.analysis import plot_sensitivity
+    from landing_jax.provenance import atomic_write_json
+
+    if samples < 1:
+        fail(f"--samples must be at least 1; got {samples}")
+    chosen = _scenario(config, scenario, _extra(set_, seed, x64))
+    names = [n.strip() for n in params.split(",") if n.strip()] if params else list(RAC_GAINS)
+    try:
+        spec = MetricSpec(metric, radius=radius)
+        result = run_sensitivity(chosen, names, spec, samples, check=check, mode=mode)
+    except ConfigError as err:
+        fail(str(err))
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "sensitivity.json", result)
+    plot_sensitivity(result, out / "sensitivity.png")
+    typer.echo(f"{result['metric']} = {result['value']:.6g} over {samples} samples of {result['scenario']} "
+               f"({result['mode']} mode)")
+    for name, g in result["gradient"].items():
+        line = f"  {name:12s} p = {result['parameter_values'][name]:<10.4g} dJ/dp = {g: .4e}  " \
+               f"(p/J) dJ/dp = {result['normalised'][name]: .4f}"
+        if check:
+            line += f"  FD = {result['finite_difference'][name]: .4e}  rel. err = {result['relative_error'][name]:.1e}"
+        typer.echo(line)
+    t = result["timing"]
+    typer.echo(f"forward: compile {t['forward_compile_s']:.1f} s, run {t['forward_run_s']:.2f} s; gradient: "
+               f"compile {t['gradient_compile_s']:.1f} s, run {t['gradient_run_s']:.2f} s; wrote {out}")
+    if result["non_finite"]:
+        fail(f"non-finite gradient for {', '.join(result['non_finite'])} (a sample did not land, or a kink); "
+             "see sensitivity.json", code=1)
+    if check and result["max_relative_error"] > result["check_tolerance"]:
+        worst = max(result["relative_error"], key=result["relative_error"].get)
+        fail(f"gradient check failed: max relative error {result['max_relative_error']:.2e} > "
+             f"{result['check_tolerance']:.0e} ({worst}: grad {result['gradient'][worst]:.6e}, "
+             f"FD {result['finite_difference'][worst]:.6e})", code=1)
+
+
+@app.command()
+def tune(
+    config: ConfigArg = None,
+    params: ParamsOpt = None,
+    metric: MetricOpt = "landing_cost",
+    steps: Annotated[int, typer.Option("--steps", help="Optimiser steps.")] = 20,
+    samples: Annotated[int, typer.Option("--samples", help="Training samples.")] = 32,
+    test_samples: Annotated[int, typer.Option("--test-samples", help="Held-out samples.")] = 256,
+    learning_rate: Annotated[float, typer.Option("--learning-rate", help="Adam step in log-gain.")] = 0.05,
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("results/tune"),
+    scenario: ScenarioOpt = None,
+    seed: SeedOpt = None,
+    set_: SetOpt = None,
+    x64: X64Opt = False,
+) -> None:
+    """Tune gains by gradient descent (optax Adam) inside the stability conditions; held-out statistics."""
+    from landing_jax.analysis.sensitivity import MetricSpec
+    from landing_jax.analysis.tuning import run_tuning
+    from landing_jax.plotting.analysis import plot_tuning_history
+    from landing_jax.provenance import atomic_write_json, atomic_write_text
+    from landing_jax.tomlwrite import dumps
+
+    for name, value in (("--steps", steps), ("--samples", samples), ("--test-samples", test_samples)):
+        if value < (0 if name == "--steps" else 1):
+            fail(f"{name} must be at least {0 if name == '--steps' else 1}; got {value}")
+    chosen = _scenario(config, scenario, _extra(set_, seed, x64))
+    names = [n.strip() for n in params.split(",") if n.strip()] if params else ["k5", "k6", "k7", "k8"]
+    try:
+        result = run_tuning(chosen, names, MetricSpec(metric), samples, test_samples, steps, learning_rate)
+    except ConfigError as err:
+        fail(str(err))
+    out.mkdir(parents=True, exist_ok=True)
+    tuned = result.pop("tuned_config")
+    atomic_write_text(out / "tuned.toml", dumps(tuned, header=f"landing-jax: gains tuned for {result['metric']} "
+                                                        f"on scenario {result['scenario']} ({steps} steps)"))
+    atomic_write_json(out / "tuning.json", result)
+    plot_tuning_history(result["history"], out / "tuning_history.png", result["metric"])
+    before, after = result["held_out_before"], result["held_out_after"]
+    typer.echo(f"tuned {', '.join(names)}: {result['initial']} -> {result['tuned']}")
+    for label, s in (("before", before), ("after", after)):
+        typer.echo(f"held-out {label:6s}: {result['metric']} {s['objective']:.5g}, r50 {_fmt(s['r50'])} m, "
+                   f"r95 {_fmt(s['r95'])} m, median speed {_fmt(s['touchdown_speed_median'])} m/s")
+    if result["stopped"]:
+        typer.echo(f"warning: {result['stopped']}", err=True)
+    typer.echo(f"wrote {out}/tuned.toml (for sweep), tuning.json, tuning_history.png")
 
 
 def main() -> None:  # pragma: no cover

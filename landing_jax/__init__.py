@@ -6,3 +6,12 @@ altitude ``z = z1 - z2`` is positive above the deck; Euler angles are roll-pitch
 """
 
 __version__ = "0.1.0"
+
+import jax as _jax  # noqa: E402
+
+# The random-number settings every result depends on, pinned to the values the results were made with
+# (and recorded in every summary.json by ``landing_jax.provenance.run_metadata``): a change of JAX's
+# defaults, or a JAX_* environment variable, cannot silently change the samples.
+PRNG_SETTINGS = {"jax_default_prng_impl": "threefry2x32", "jax_threefry_partitionable": True}
+for _name, _value in PRNG_SETTINGS.items():
+    _jax.config.update(_name, _value)

@@ -465,9 +465,9 @@ def make_stepper(params: Params, settings: Settings, seed: Array, index: Array, 
         y, phase, status = carry.y, carry.phase, carry.status
         t = i.astype(dtype) * dt
         noise = noise_scale * jax.random.normal(jax.random.fold_in(noise_key, i), (6,), RANDOM_DTYPE).astype(dtype)
-        y_next, diag = rk4_step(f, t, y, dt, (params, noise, carry.wave_phase, phase))
+        y_next, diag = rk4_step(f, t, y, dt, (params, noise, carry.wave_phase, phase), aux=record)
         active = (status == RUNNING) & (t + 0.5 * dt < mission.time_limit)
-        pos0, vel0, eul0 = diag.rel_position, diag.rel_velocity, diag.rel_euler
+        pos0, vel0, eul0 = (diag.rel_position, diag.rel_velocity, diag.rel_euler) if record else relative_state(y)
         pos1, vel1, eul1 = relative_state(y_next)
         z_td = params.z_touchdown
         crossed, frac = crossing(pos0[2], pos1[2], z_td)
@@ -548,4 +548,27 @@ def rollout_outcome(params: Params, settings: Settings, seed: Array, index: Arra
         return b + 1, carry
 
     _, carry = jax.lax.while_loop(running, body, (jnp.asarray(0, jnp.int32), carry0))
+    return outcome_of(carry)
+
+
+def rollout_checkpointed(params: Params, settings: Settings, seed: Array, index: Array, block: int = 50) -> Outcome:
+    """``rollout`` for reverse-mode gradients with bounded memory (no history).
+
+    Steps are grouped in blocks of ``block``; each block is a ``jax.checkpoint``-ed scan of
+    ``jax.checkpoint``-ed steps, so the backward pass stores one carry per block plus, transiently,
+    one per step of the block being recomputed: memory ~ ``(n_steps / block + block)`` carries per
+    sample instead of ``n_steps`` times every intermediate. Steps past ``params.mission.time_limit``
+    (padding to a whole number of blocks) leave the state unchanged.
+    """
+    carry0, step = make_stepper(params, settings, seed, index)
+    n_blocks = -(-settings.n_steps // block)
+    inner = jax.checkpoint(lambda c, i: (step(c, i)[0], None))
+
+    @jax.checkpoint
+    def run_block(carry, b):
+        steps = b * block + jnp.arange(block, dtype=jnp.int32)
+        carry, _ = jax.lax.scan(inner, carry, steps)
+        return carry, None
+
+    carry, _ = jax.lax.scan(run_block, carry0, jnp.arange(n_blocks, dtype=jnp.int32))
     return outcome_of(carry)

@@ -67,6 +67,7 @@ def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 DEFAULT_KEYS = tuple(_flatten(_DEFAULT))
+DEFAULT_SECTIONS = tuple(_DEFAULT)
 
 
 def _suggest(key: str) -> str:
@@ -182,6 +183,7 @@ def load_config(
     path: str | Path | None = None,
     overrides: Iterable[str] = (),
     base: Config | None = None,
+    given: Iterable[str] = (),
 ) -> Config:
     """Build a validated configuration.
 
@@ -189,18 +191,58 @@ def load_config(
         path: optional TOML file; its keys are merged onto ``base``.
         overrides: ``section.key=value`` strings, applied after the file.
         base: the configuration to start from (default: :func:`default_config`).
+        given: dotted keys of ``base`` that a user set explicitly (a study's base and scenario
+            overrides); with the file's and the overrides' keys they decide whether an explicit
+            ``wind.steady`` / ``wind.sigma`` conflicts with ``wind.condition``.
 
     Returns:
-        The merged configuration, validated by :func:`validate`.
+        The merged configuration, with ``wind.condition`` applied, validated by :func:`validate`.
     """
     config = default_config() if base is None else copy.deepcopy(base)
+    explicit = set(given)
     if path is not None:
-        config = merge(config, read_toml(path))
+        raw = read_toml(path)
+        config = merge(config, raw)
+        explicit |= set(_flatten(raw))
     for text in overrides:
         key_path, value = parse_override(text)
-        config = merge(config, nest(key_path, value))
+        update = nest(key_path, value)
+        config = merge(config, update)
+        explicit |= set(_flatten(update))
+    apply_wind_condition(config, explicit)
     validate(config)
     return config
+
+
+WIND_CONDITIONS: dict[int, dict[str, float]] = {
+    1: {"steady": 0.5, "sigma": 8.0},  # Section 5, wind condition 1
+    2: {"steady": 1.0, "sigma": 15.0},  # Section 5, wind condition 2
+}
+
+
+def _check_wind_condition(condition: Any) -> None:
+    if condition != 0 and condition not in WIND_CONDITIONS:
+        raise ConfigError(f"config key 'wind.condition' must be 0 (explicit wind.steady and wind.sigma), "
+                          f"1 (steady 0.5, sigma 8) or 2 (steady 1.0, sigma 15); got {condition!r}")
+
+
+def apply_wind_condition(config: Config, explicit: Iterable[str] = ()) -> None:
+    """Set ``wind.steady`` and ``wind.sigma`` from a non-zero ``wind.condition`` (in place).
+
+    A key in ``explicit`` (set by the user) that disagrees with the condition is a conflict and raises
+    :class:`ConfigError`; one that agrees is accepted. Condition 0 leaves both values as they are.
+    """
+    condition = config["wind"]["condition"]
+    _check_wind_condition(condition)
+    if condition == 0:
+        return
+    explicit = set(explicit)
+    for key, value in WIND_CONDITIONS[condition].items():
+        current = config["wind"][key]
+        if f"wind.{key}" in explicit and current != value:
+            raise ConfigError(f"config key 'wind.{key}' = {current:g} conflicts with wind.condition = {condition} "
+                              f"(which sets wind.{key} = {value:g}); drop one of them or use wind.condition = 0")
+        config["wind"][key] = value
 
 
 def _require(condition: bool, key: str, message: str) -> None:
@@ -213,6 +255,10 @@ def validate(config: Config) -> None:
     flat = _flatten(config)
     for key, choices in CHOICES.items():
         _require(flat[key] in choices, key, f"must be one of {', '.join(choices)}; got {flat[key]!r}")
+    _check_wind_condition(flat["wind.condition"])
+    for key, value in WIND_CONDITIONS.get(flat["wind.condition"], {}).items():
+        _require(flat[f"wind.{key}"] == value, f"wind.{key}",
+                 f"must be {value:g} under wind.condition = {flat['wind.condition']}; got {flat[f'wind.{key}']:g}")
     _require(flat["vessel.sea_state"] in SEA_STATES, "vessel.sea_state",
              f"must be a sea state in 1..8 (2 and 6 from Table 2); got {flat['vessel.sea_state']}")
     positive = [
@@ -251,6 +297,35 @@ def validate(config: Config) -> None:
              f"bounds [{lo}, {hi}] N must contain the hover thrust {weight:.3g} N")
     _require(flat["touchdown.z_touchdown_m"] < flat["initial.hover_height_m"], "touchdown.z_touchdown_m",
              "must be below initial.hover_height_m")
+
+
+# The gain conditions of the stability theorems: (controller, theorem, gain a, gain b, offset) reads
+# 2 a > b + offset (Theorem 1 for the RPC, eqs. (10)-(28); Theorem 2 for the RAC, eqs. (35)-(47)).
+STABILITY_CONDITIONS: tuple[tuple[str, int, str, str, float], ...] = (
+    ("rpc", 1, "k2", "kc1", 0.0), ("rpc", 1, "k4", "kc3", 0.0),
+    ("rpc", 1, "kc2", "kc1", 1.0), ("rpc", 1, "kc4", "kc3", 1.0),
+    ("rac", 2, "k6", "kc5", 0.0), ("rac", 2, "k8", "kc7", 0.0),
+    ("rac", 2, "kc6", "kc5", 1.0), ("rac", 2, "kc8", "kc7", 1.0),
+)
+
+
+def stability_violations(config: Config) -> list[str]:
+    """The gain conditions of Theorems 1 (RPC) and 2 (RAC) that ``config`` breaks, one line each.
+
+    Checks ``2 k2 > kc1``, ``2 k4 > kc3``, ``2 kc2 > kc1 + 1``, ``2 kc4 > kc3 + 1`` (RPC) and
+    ``2 k6 > kc5``, ``2 k8 > kc7``, ``2 kc6 > kc5 + 1``, ``2 kc8 > kc7 + 1`` (RAC), for both controllers
+    whatever ``simulation.mode`` is. Pure: reads ``config["controller"]`` only; an empty list means
+    every condition holds.
+    """
+    out = []
+    for ctrl, theorem, a, b, offset in STABILITY_CONDITIONS:
+        gains = config["controller"][ctrl]
+        va, vb = float(gains[a]), float(gains[b])
+        if not 2.0 * va > vb + offset:
+            rhs = f"{b} + {offset:g}" if offset else b
+            out.append(f"config key 'controller.{ctrl}.{a}' breaks the stability condition 2 {a} > {rhs} of "
+                       f"Theorem {theorem} (2 * {va:g} = {2.0 * va:g}, {rhs} = {vb + offset:g})")
+    return out
 
 
 def config_hash(config: Config) -> str:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import json
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +11,7 @@ import numpy as np
 
 from landing_jax import config as cfg
 from landing_jax.closed_loop import RUNNING, STATUS_NAMES, Outcome, Params, Settings, build, rollout
-from landing_jax.provenance import run_metadata
+from landing_jax.provenance import atomic_write, atomic_write_json, run_metadata
 
 
 @functools.lru_cache(maxsize=8)
@@ -108,14 +107,15 @@ def simulate(config: cfg.Config, out_dir: str | Path, plots: bool = True) -> dic
     params, settings = build(config)
     outcome, history = run_trajectory(params, settings, config["simulation"]["seed"])
     arrays = trajectory_arrays(outcome, history, params, settings)
-    np.savez_compressed(out / "trajectory.npz", **arrays)
+    atomic_write(out / "trajectory.npz", lambda handle: np.savez_compressed(handle, **arrays))
     summary = summarise(outcome, arrays, config)
     summary["config"] = config
+    summary["stability_violations"] = cfg.stability_violations(config)
     if plots:
         from landing_jax.plotting.trajectory import plot_trajectory
 
         title = f"{config['simulation']['mode'].upper()}, sea state {config['vessel']['sea_state']}, " \
                 f"sigma = {config['wind']['sigma']:g}, seed {config['simulation']['seed']}"
         summary["figures"] = [p.name for p in plot_trajectory(arrays, out, title=title)]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_json(out / "summary.json", summary)
     return summary

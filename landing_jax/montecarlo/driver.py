@@ -9,13 +9,16 @@ Layout of an output directory::
     *.png                 scatter plots, histograms, WDAE comparison
 
 A chunk is written only when complete (temporary file, fsync, rename), so stopping a sweep loses at
-most the chunk in flight; ``resume=True`` skips the chunks already on disk.
+most the chunk in flight; ``resume=True`` skips the chunks already on disk (after checking that each one
+reads back whole; a damaged one is run again) and removes temporary files a hard kill left behind.
+A lock on ``.lock`` keeps two sweeps from writing to one directory at the same time.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import fcntl
 import io
 import json
 import math
@@ -55,15 +58,54 @@ def _save_chunk(path: Path, columns: dict[str, np.ndarray]) -> None:
 
 
 def _load_chunk(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path) as npz:
+    with open(path, "rb") as handle, np.load(handle) as npz:  # our handle: closed even when np.load fails
         return {k: npz[k] for k in npz.files}
 
 
-def _check_manifest(out: Path, study: Study, resume: bool) -> dict[str, Any]:
+def _saved_chunk(path: Path, chunk: dict[str, Any]) -> dict[str, np.ndarray] | None:
+    """The columns of a finished chunk file, or None when it is missing or does not read back whole."""
+    if not path.exists():
+        return None
+    try:
+        columns = _load_chunk(path)
+    except Exception:  # any damage (truncated zip, bad header, wrong member) means: run the chunk again
+        return None
+    expected = np.arange(chunk["first"], chunk["stop"])
+    if set(columns) != set(engine.COLUMNS) or not np.array_equal(columns["sample"], expected):
+        return None
+    return columns
+
+
+def _remove_stale_temporaries(out: Path) -> None:
+    """Delete the temporary files (``.NAME.tmpPID``) of a writer that was killed before its rename."""
+    for stale in list(out.glob(".*.tmp*")) + list((out / "chunks").glob("*/.*.tmp*")):
+        with contextlib.suppress(OSError):
+            stale.unlink()
+
+
+@contextlib.contextmanager
+def _exclusive(out: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``out/.lock`` (released by the OS even on a hard kill)."""
+    with open(out / ".lock", "a") as handle:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise SweepError(f"another sweep is writing to '{out}' right now") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+
+
+def _check_manifest(out: Path, study: Study, resume: bool, write: bool = True) -> dict[str, Any]:
+    """Refuse a directory that holds another sweep (or, with ``resume``, a different one); with ``write``
+    create the directory and its manifest when there is none."""
     fingerprint = study.fingerprint()
     manifest = {"landing_jax_version": __version__, "study_hash": cfg.config_hash(fingerprint),
                 "study": fingerprint}
     path = out / MANIFEST
+    if out.exists() and not out.is_dir():
+        raise SweepError(f"output directory '{out}' is a file")
     if path.exists():
         if not resume:
             raise SweepError(f"output directory '{out}' holds a sweep already; pass --resume to continue it "
@@ -78,7 +120,7 @@ def _check_manifest(out: Path, study: Study, resume: bool) -> dict[str, Any]:
         if old.get("study_hash") != manifest["study_hash"]:
             diff = _first_difference(old.get("study", {}), fingerprint)
             raise SweepError(f"cannot resume: the config differs from the sweep in '{out}' ({diff})")
-    else:
+    elif write:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(path, manifest)
     return manifest
@@ -131,6 +173,61 @@ def plan(study: Study) -> list[dict[str, Any]]:
     return chunks
 
 
+# Cost model of ``dry_run``, measured on the reference 2-core x86 CPU (JAX 0.10, float32, batches of 256):
+# seconds per sample and RK4 step of each engine path (the mission path calibrated on the default Fig. 8
+# sweep: ~10 million sample-steps in 125 s), seconds to compile one executable, the largest peak resident
+# memory seen for a process that compiled and ran it, and the float64/float32 cost ratio (1.2 measured).
+# The machine's load changes these by a factor of 2 either way. A sample stops at touchdown, so the run
+# time is an upper bound (every sample runs to its scenario's time limit).
+COST_PER_SAMPLE_STEP_S = {"rac": 6e-6, "rpc": 4e-6, "mission": 12e-6}
+COMPILE_S = {"rac": 12.0, "rpc": 12.0, "mission": 26.0}
+PEAK_RSS_MB = {"rac": 830.0, "rpc": 830.0, "mission": 1250.0}
+FLOAT64_COST = 1.25
+SAMPLE_BYTES = 64 * 1024  # device memory per sample of a batch (state, carry and temporaries), generous
+ROW_BYTES = 8 * 64  # one sample's row in the in-memory landings table and its CSV text
+STEP_BLOCK = 100  # steps per block of the engine's early-stopping loop (``rollout_outcome``)
+
+
+def dry_run(study: Study, out_dir: str | Path, resume: bool = False) -> dict[str, Any]:
+    """The plan of ``run_sweep(study, out_dir, resume)`` without running, writing or compiling anything.
+
+    Raises ``SweepError`` where the sweep itself would refuse to start. Returns scenarios (start, sea
+    state, wind, WDAE, time limit, chunks), the sample and chunk counts, the padded batch size, the
+    executables to compile and estimates of compile time, run time (an upper bound) and peak memory.
+    """
+    out = Path(out_dir)
+    _check_manifest(out, study, resume, write=False)
+    settings = engine.group_settings(study.scenarios)
+    chunks = plan(study)
+    resuming = (out / MANIFEST).exists()
+    todo = [c for c in chunks
+            if not (resuming and _saved_chunk(_chunk_path(out, c["scenario"], c["chunk"]), c) is not None)]
+    batch = engine.padded_size(min(study.chunk_size, study.samples))
+    scenarios, run_s = [], 0.0
+    for s in study.scenarios:
+        own = engine.static_settings(s.config)
+        steps = -(-own.n_steps // STEP_BLOCK) * STEP_BLOCK
+        n_todo = sum(1 for c in todo if c["scenario"] == s.name)
+        mode = settings[s.name].mode
+        run_s += n_todo * batch * steps * COST_PER_SAMPLE_STEP_S[mode] * (FLOAT64_COST if own.dtype == "float64" else 1)
+        entry = {"name": s.name, **s.describe(), "engine": mode, "steps": own.n_steps,
+                 "chunks": sum(1 for c in chunks if c["scenario"] == s.name), "chunks_to_run": n_todo}
+        scenarios.append(entry)
+    to_compile = {settings[c["scenario"]] for c in todo}
+    modes = [g.mode for g in to_compile] or [settings[s.name].mode for s in study.scenarios]
+    peak = max(PEAK_RSS_MB[m] for m in modes) + batch * SAMPLE_BYTES / 2**20 \
+        + study.samples * len(study.scenarios) * ROW_BYTES / 2**20
+    return {
+        "out": str(out), "resume": resuming, "scenarios": scenarios, "samples_per_scenario": study.samples,
+        "samples": study.samples * len(study.scenarios), "chunk_size": study.chunk_size, "batch": batch,
+        "chunks": len(chunks), "chunks_to_run": len(todo), "chunks_saved": len(chunks) - len(todo),
+        "executables": len(to_compile), "seed": study.seed,
+        "dtypes": sorted({g.dtype for g in settings.values()}), "dt_s": sorted({g.dt for g in settings.values()}),
+        "estimate": {"compile_s": sum(COMPILE_S[g.mode] for g in to_compile), "run_s_max": run_s,
+                     "peak_memory_mb": peak},
+    }
+
+
 def run_sweep(study: Study, out_dir: str | Path, resume: bool = False, progress: bool = True,
               plots: bool = True) -> dict[str, Any]:
     """Run (or continue) every chunk of ``study`` into ``out_dir`` and write the results.
@@ -141,10 +238,21 @@ def run_sweep(study: Study, out_dir: str | Path, resume: bool = False, progress:
     """
     out = Path(out_dir)
     _check_manifest(out, study, resume)
+    with _exclusive(out):
+        return _run_locked(study, out, progress, plots)
+
+
+def _run_locked(study: Study, out: Path, progress: bool, plots: bool) -> dict[str, Any]:
     t_start = time.perf_counter()
+    _remove_stale_temporaries(out)
     models = engine.group_models(study.scenarios)
     chunks = plan(study)
-    todo = [c for c in chunks if not _chunk_path(out, c["scenario"], c["chunk"]).exists()]
+    saved = {}
+    for c in chunks:
+        columns = _saved_chunk(_chunk_path(out, c["scenario"], c["chunk"]), c)
+        if columns is not None:
+            saved[(c["scenario"], c["chunk"])] = columns
+    todo = [c for c in chunks if (c["scenario"], c["chunk"]) not in saved]
     done_samples = sum(c["stop"] - c["first"] for c in chunks if c not in todo)
     batch = engine.padded_size(min(study.chunk_size, study.samples))  # one shape for every chunk
     compile_s = 0.0
@@ -164,10 +272,12 @@ def run_sweep(study: Study, out_dir: str | Path, resume: bool = False, progress:
             scenario = next(s for s in study.scenarios if s.name == chunk["scenario"])
             columns = engine.outcome_columns(outcome, chunk["scenario"], indices,
                                              scenario.config["controller"]["rpc"]["position_setpoint_m"])
-            _save_chunk(_chunk_path(out, chunk["scenario"], chunk["chunk"]), columns)
+            path = _chunk_path(out, chunk["scenario"], chunk["chunk"])
+            _save_chunk(path, columns)
+            saved[(chunk["scenario"], chunk["chunk"])] = _load_chunk(path)  # as a resumed run would read it
             bar.update(len(indices))
-    table = {s.name: _concat([_load_chunk(_chunk_path(out, c["scenario"], c["chunk"]))
-                              for c in chunks if c["scenario"] == s.name]) for s in study.scenarios}
+    table = {s.name: _concat([saved[(c["scenario"], c["chunk"])] for c in chunks if c["scenario"] == s.name])
+             for s in study.scenarios}
     summary = _summary(study, table)
     summary["timing"] = {"compile_s": compile_s, "run_s": run_s, "wall_s": time.perf_counter() - t_start,
                          "executables": len(compiled), "chunks_run": len(todo),
@@ -198,6 +308,7 @@ def _summary(study: Study, table: dict[str, dict[str, np.ndarray]]) -> dict[str,
         entry = scenario.describe()
         entry.update(scenario_statistics(table[scenario.name]))
         entry["config_hash"] = cfg.config_hash(scenario.config)
+        entry["stability_violations"] = cfg.stability_violations(scenario.config)
         summary["scenarios"][scenario.name] = entry
     summary["configs"] = {s.name: s.config for s in study.scenarios}
     return summary

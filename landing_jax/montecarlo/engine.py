@@ -50,19 +50,41 @@ def group_key(settings: Settings) -> Settings:
     return dataclasses.replace(settings, n_steps=0, mode="")
 
 
-def group_models(scenarios: tuple[Scenario, ...]) -> dict[str, tuple[Params, Settings]]:
-    """Engine models of all scenarios, one shared settings (mode, horizon) per group."""
-    own = {s.name: build(s.config)[1] for s in scenarios}
+def static_settings(config: dict) -> Settings:
+    """The ``Settings`` of ``build(config)``, found by tracing only: no array is made, nothing compiles."""
+    box: dict[str, Settings] = {}
+
+    def trace():
+        params, box["settings"] = build(config)
+        return params
+
+    jax.eval_shape(trace)
+    return box["settings"]
+
+
+def group_settings(scenarios: tuple[Scenario, ...]) -> dict[str, Settings]:
+    """Per scenario, the engine settings of its group: scenarios whose settings agree up to mode and
+    horizon share one (mode ``"mission"`` when their modes differ, the longest horizon). Compiles nothing."""
+    own = {s.name: static_settings(s.config) for s in scenarios}
     groups: dict[Settings, list[Scenario]] = {}
     for s in scenarios:
         groups.setdefault(group_key(own[s.name]), []).append(s)
-    models = {}
+    out = {}
     for members in groups.values():
         modes = {own[s.name].mode for s in members}
         mode = modes.pop() if len(modes) == 1 else "mission"
         horizon = max(own[s.name].n_steps for s in members)
         for s in members:
-            models[s.name] = scenario_model(s, horizon, mode)
+            out[s.name] = dataclasses.replace(own[s.name], mode=mode, record_every=1, n_steps=horizon)
+    return out
+
+
+def group_models(scenarios: tuple[Scenario, ...]) -> dict[str, tuple[Params, Settings]]:
+    """Engine models of all scenarios, one shared settings (mode, horizon) per group."""
+    models = {}
+    for name, settings in group_settings(scenarios).items():
+        scenario = next(s for s in scenarios if s.name == name)
+        models[name] = scenario_model(scenario, settings.n_steps, settings.mode)
     return models
 
 

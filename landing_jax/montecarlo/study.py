@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import difflib
 import re
 from collections.abc import Iterable
 from importlib import resources
@@ -47,6 +48,7 @@ class Scenario:
             "sea_state_extrapolated": sea_state_motion(sea_state)[2],
             "wind_steady": self.config["wind"]["steady"],
             "wind_sigma": self.config["wind"]["sigma"],
+            "wind_condition": self.config["wind"]["condition"],
             "wdae": not self.config["options"]["disturbance_adaptation"],
             "start": self.start,
             "duration_s": self.config["simulation"]["duration_s"],
@@ -91,7 +93,11 @@ def load_study(
     """
     raw = tomllib.loads(default_study_text()) if path is None else cfg.read_toml(path)
     entries = raw.pop("scenarios", None)
+    for key in raw:
+        if key not in cfg.DEFAULT_SECTIONS and difflib.get_close_matches(key, ["scenarios"], n=1, cutoff=0.7):
+            raise cfg.ConfigError(f"unknown study key '{key}' (did you mean '[[scenarios]]'?)")
     base = cfg.merge(cfg.default_config(), raw)
+    given = set(cfg._flatten(raw))  # keys set explicitly (wind.steady / wind.sigma against wind.condition)
     extra = list(overrides)
     if samples is not None:
         extra.append(f"sweep.samples={samples}")
@@ -101,6 +107,7 @@ def load_study(
         entries = [{"name": Path(path).stem if path else "default", "overrides": {}}]
     if not isinstance(entries, list) or not entries:
         raise cfg.ConfigError("study key 'scenarios' must be a non-empty array of tables")
+    study_base = cfg.load_config(None, extra, base=base, given=given)  # base and --set errors come unprefixed
     scenarios, names = [], set()
     for k, entry in enumerate(entries):
         if not isinstance(entry, dict) or set(entry) - {"name", "overrides"} or "name" not in entry:
@@ -115,15 +122,23 @@ def load_study(
         if not isinstance(scen_over, dict):
             raise cfg.ConfigError(f"study scenario '{name}': 'overrides' must be a table of dotted keys")
         config = copy.deepcopy(base)
-        for key, value in _flat_overrides(scen_over).items():
+        flat_over = _flat_overrides(scen_over)
+        for key in flat_over:
+            if key.startswith("sweep.") or key == "simulation.seed":
+                raise cfg.ConfigError(f"study scenario '{name}': key '{key}' applies to the whole study; "
+                                      "set it in the study's base tables, not in a scenario")
+        for key, value in flat_over.items():
             try:
                 config = cfg.merge(config, cfg.nest(key.split("."), value))
             except cfg.ConfigError as err:
                 raise cfg.ConfigError(f"study scenario '{name}': {err}") from None
-        config = cfg.load_config(None, extra, base=config)
+        try:
+            config = cfg.load_config(None, extra, base=config, given=given | set(flat_over))
+        except cfg.ConfigError as err:
+            raise cfg.ConfigError(f"study scenario '{name}': {err}") from None
         scenarios.append(Scenario(name, config))
     first = scenarios[0].config
-    return Study(base=cfg.load_config(None, extra, base=base), scenarios=tuple(scenarios),
+    return Study(base=study_base, scenarios=tuple(scenarios),
                  samples=first["sweep"]["samples"], chunk_size=first["sweep"]["chunk_size"],
                  seed=first["simulation"]["seed"])
 

@@ -1,0 +1,284 @@
+"""Gain sensitivities of Monte-Carlo landing metrics through ``jax.grad`` / ``jax.jacfwd``.
+
+A metric ``J(p)`` is a mean over a fixed batch of samples (common random numbers: the same seeds for
+every evaluation) of a landing quantity at the interpolated touchdown, as a function of selected
+controller gains or physical parameters ``p``. Reverse mode differentiates through the whole scan with
+block checkpointing (``closed_loop.rollout_checkpointed``); forward mode (``jax.jacfwd``) is cheaper for
+a few parameters. ``finite_differences`` gives the central-difference check.
+
+Where gradients are unreliable: the closed loop is piecewise smooth. Saturation (9), the boundary
+layers (14), (26), (39), (45), the touchdown step index and the RPC-to-RAC switch are kinks; the
+gradient is that of the branch the nominal trajectory takes, so it is exact for perturbations that
+do not move any sample across a kink and can disagree with a finite difference whose step does. A
+sample that has not landed makes the metric NaN; such gradients are reported as non-finite, never
+zeroed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from landing_jax.closed_loop import LANDED, Outcome, Params, Settings, rollout, rollout_checkpointed
+from landing_jax.config import ConfigError, get
+from landing_jax.control.rac import RACGains
+from landing_jax.control.rpc import RPCGains
+
+_RPC_KEYS = {"position_setpoint": None, "yaw_setpoint": "yaw_setpoint_rad", "max_tilt": "max_tilt_rad"}
+
+# config key -> path of the array leaf in Params (a scalar key; "wind.sigma" broadcasts to all channels)
+PARAMETER_PATHS: dict[str, tuple[str, ...]] = {
+    **{f"controller.rpc.{_RPC_KEYS.get(f, f)}": ("rpc", f) for f in RPCGains._fields if f != "position_setpoint"},
+    **{f"controller.rac.{f}": ("rac", f) for f in RACGains._fields},
+    "quadrotor.mass_kg": ("quad", "mass"),
+    "quadrotor.gravity_m_per_s2": ("quad", "gravity"),
+    "wind.sigma": ("wind", "sigma"),
+    "wind.steady": ("wind", "steady"),
+    "wind.airspeed_mps": ("wind", "airspeed"),
+    "wind.noise_intensity": ("wind", "noise_intensity"),
+    "wind.gust_frequency_radps": ("wind", "gust_freq"),
+    "saturation.thrust_min_N": ("bounds", "thrust_min"),
+    "saturation.thrust_max_N": ("bounds", "thrust_max"),
+    "saturation.torque_max_N_m": ("bounds", "torque_max"),
+    "touchdown.z_touchdown_m": ("z_touchdown",),
+    "initial.hover_height_m": ("initial", "hover_height"),
+    "controller.estimates.mass_kg": ("estimates", "mass"),
+    "controller.estimates.force_bound": ("estimates", "force_bound"),
+    "controller.estimates.torque_bound": ("estimates", "torque_bound"),
+}
+# paper names (k5, kc3, k_sigma, beta_d4, kappa1, omega_n, ...) -> config key
+PAPER_NAMES: dict[str, str] = {
+    key.rsplit(".", 1)[1]: key for key in PARAMETER_PATHS if key.startswith("controller.r")
+    and not key.endswith(("_rad",))
+}
+RAC_GAINS = ("k5", "k6", "k7", "k8", "kc5", "kc6", "kc7", "kc8", "k_l", "k_n", "k_d3", "k_a", "k_b", "k_d4",
+             "beta_l", "beta_n", "beta_d3", "beta_a", "beta_b", "beta_d4", "kappa3", "kappa4")
+
+METRICS = ("mean_sq_radius", "mean_radius", "mean_touchdown_speed", "fraction_within", "landing_cost")
+
+
+def resolve(name: str) -> str:
+    """A parameter's config key from a paper name (``k6``) or a config key; ``ConfigError`` if unknown."""
+    if name in PAPER_NAMES:
+        return PAPER_NAMES[name]
+    if name in PARAMETER_PATHS:
+        return name
+    close = difflib.get_close_matches(name, [*PAPER_NAMES, *PARAMETER_PATHS], n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    raise ConfigError(f"unknown parameter '{name}'{hint}; use a paper name (k1..k8, kc1..kc8, k_sigma, ...) "
+                      "or a scalar config key")
+
+
+def short_name(key: str) -> str:
+    """The paper name of a controller key, else the key itself."""
+    leaf = key.rsplit(".", 1)[1]
+    return leaf if PAPER_NAMES.get(leaf) == key else key
+
+
+def get_values(params: Params, keys: Sequence[str]) -> jnp.ndarray:
+    """Current values of ``keys`` as a (P,) array (channel 0 for ``wind.sigma``)."""
+    vals = []
+    for key in keys:
+        leaf: Any = params
+        for part in PARAMETER_PATHS[key]:
+            leaf = getattr(leaf, part)
+        vals.append(jnp.reshape(leaf, (-1,))[0])
+    return jnp.stack(vals)
+
+
+def with_values(params: Params, keys: Sequence[str], values: jnp.ndarray) -> Params:
+    """``params`` with each key's leaf replaced by ``values[i]`` (broadcast to the leaf's shape)."""
+    for i, key in enumerate(keys):
+        path = PARAMETER_PATHS[key]
+
+        def replace(node, parts, value):
+            if len(parts) == 1:
+                old = getattr(node, parts[0])
+                return node._replace(**{parts[0]: jnp.broadcast_to(value, old.shape).astype(old.dtype)})
+            return node._replace(**{parts[0]: replace(getattr(node, parts[0]), parts[1:], value)})
+
+        params = replace(params, path, values[i])
+    return params
+
+
+@dataclasses.dataclass(frozen=True)
+class MetricSpec:
+    """A landing metric; ``radius`` (m) and ``width`` (m) shape ``fraction_within``'s sigmoid;
+    ``speed_ref`` (m/s) and ``speed_weight`` weigh the touchdown speed in ``landing_cost``."""
+
+    name: str = "mean_sq_radius"
+    radius: float = 0.2
+    width: float = 0.02
+    speed_ref: float = 0.5
+    speed_weight: float = 1.0
+
+    def __post_init__(self):
+        if self.name not in METRICS:
+            raise ConfigError(f"unknown metric '{self.name}'; known: {', '.join(METRICS)}")
+
+
+def metric_value(outcome: Outcome, spec: MetricSpec) -> jnp.ndarray:
+    """The metric of a batched ``Outcome`` (leading sample axis); NaN if any sample did not land.
+
+    ``mean_sq_radius`` = mean(x^2 + y^2) (m^2); ``mean_radius`` (m); ``mean_touchdown_speed`` (m/s,
+    vertical, relative to the deck); ``fraction_within`` = mean(sigmoid((R - r) / width)), a smooth
+    surrogate of the share landing inside R; ``landing_cost`` = mean(r^2) / R^2 + w mean(v^2) / v_ref^2.
+    """
+    td = outcome.touchdown
+    landed = outcome.status == LANDED
+    nan = jnp.asarray(jnp.nan, td.rel_position.dtype)
+    x = jnp.where(landed, td.rel_position[:, 0], nan)
+    y = jnp.where(landed, td.rel_position[:, 1], nan)
+    r2 = x * x + y * y
+    speed = -td.rel_velocity[:, 2]
+    if spec.name == "mean_sq_radius":
+        return jnp.mean(r2)
+    if spec.name == "mean_radius":
+        return jnp.mean(jnp.sqrt(r2))
+    if spec.name == "mean_touchdown_speed":
+        return jnp.mean(jnp.where(landed, speed, nan))
+    if spec.name == "fraction_within":
+        return jnp.mean(jax.nn.sigmoid((spec.radius - jnp.sqrt(r2)) / spec.width))
+    return jnp.mean(r2) / spec.radius**2 + spec.speed_weight * jnp.mean(
+        jnp.where(landed, speed, nan) ** 2) / spec.speed_ref**2
+
+
+def objective(params: Params, settings: Settings, keys: Sequence[str], spec: MetricSpec, seed: int,
+              indices: np.ndarray, checkpointed: bool = True, block: int = 50) -> Callable:
+    """``J(values (P,)) -> ()``: the metric over the batch ``indices`` with the keys set to ``values``."""
+    idx = jnp.asarray(indices, jnp.int32)
+    seed_arr = jnp.asarray(seed, jnp.uint32)
+
+    def run(p, i):
+        if checkpointed:
+            return rollout_checkpointed(p, settings, seed_arr, i, block)
+        return rollout(p, settings, seed_arr, i)[0]
+
+    def J(values):
+        p = with_values(params, keys, values)
+        return metric_value(jax.vmap(lambda i: run(p, i))(idx), spec)
+
+    return J
+
+
+def gradient_fn(J_reverse: Callable, J_forward: Callable, n_params: int, mode: str = "auto"):
+    """A jitted ``values -> (J, dJ/dvalues)``: reverse mode, or ``jacfwd`` for few parameters."""
+    if mode == "auto":
+        mode = "forward" if n_params <= 2 else "reverse"
+    if mode == "reverse":
+        return jax.jit(jax.value_and_grad(J_reverse)), mode
+    if mode == "forward":
+        return jax.jit(lambda v: (J_forward(v), jax.jacfwd(J_forward)(v))), mode
+    raise ConfigError(f"unknown gradient mode '{mode}' (auto, forward, reverse)")
+
+
+def finite_differences(J: Callable, values: np.ndarray, rel_step: float) -> np.ndarray:
+    """Central differences ``(J(p + h e_i) - J(p - h e_i)) / 2h``, ``h = rel_step max(|p_i|, 1e-3)``."""
+    values = np.asarray(values)
+    grads = np.zeros_like(values, dtype=float)
+    for i in range(len(values)):
+        h = rel_step * max(abs(float(values[i])), 1e-3)
+        up, down = values.copy(), values.copy()
+        up[i] += h
+        down[i] -= h
+        grads[i] = (float(J(jnp.asarray(up))) - float(J(jnp.asarray(down)))) / (2 * h)
+    return grads
+
+
+SIGNIFICANCE_FLOOR = 1e-4
+
+
+def relative_errors(grad: np.ndarray, fd: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Per-parameter disagreement of gradient and finite difference, on the normalised scale.
+
+    ``|p (g - fd)| / max(|p fd|, 1e-4 max_k |p_k fd_k|)``: relative to the parameter's own sensitivity,
+    or to 1e-4 of the largest one for parameters that hardly matter (there the finite difference is
+    mostly round-off, ``eps J / h``, and a relative error would measure only that).
+    """
+    grad, fd, p = (np.asarray(a, float) for a in (grad, fd, values))
+    scaled_fd = np.abs(p * fd)
+    floor = max(SIGNIFICANCE_FLOOR * float(np.max(scaled_fd)), 1e-300)
+    return np.abs(p * (grad - fd)) / np.maximum(scaled_fd, floor)
+
+
+def default_value(config: dict, key: str) -> float:
+    """A key's value in a config (``wind.sigma`` and scalars)."""
+    return float(get(config, key))
+
+
+CHECK_TOLERANCE = {"float64": 1e-4, "float32": 5e-2}
+FD_REL_STEP = {"float64": 1e-5, "float32": 1e-2}
+
+
+def run_sensitivity(scenario, names: Sequence[str], spec: MetricSpec, samples: int, check: bool = False,
+                    mode: str = "auto", block: int = 50) -> dict[str, Any]:
+    """Derivatives of ``spec`` over ``samples`` samples of ``scenario`` with respect to ``names``.
+
+    Returns the ``sensitivity.json`` content: metric, value, gradient, normalised sensitivities
+    ``(p / J) dJ/dp``, timings (compile and run of the forward pass and of the gradient apart) and,
+    with ``check``, the central finite differences and ``max_relative_error``.
+    """
+    import time
+
+    from landing_jax.montecarlo.engine import scenario_model
+    from landing_jax.provenance import run_metadata
+
+    keys = [resolve(n) for n in names]
+    if len(set(keys)) != len(keys):
+        raise ConfigError("a parameter is listed twice in --params")
+    config = scenario.config
+    params, settings = scenario_model(scenario, mode=config["simulation"]["mode"])
+    seed = config["simulation"]["seed"]
+    indices = np.arange(samples)
+    values = get_values(params, keys)
+    j_rev = objective(params, settings, keys, spec, seed, indices, checkpointed=True, block=block)
+    j_fwd = objective(params, settings, keys, spec, seed, indices, checkpointed=False)
+    timing: dict[str, float] = {}
+
+    t0 = time.perf_counter()
+    forward = jax.jit(j_fwd).lower(values).compile()
+    timing["forward_compile_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    value = float(forward(values))
+    timing["forward_run_s"] = time.perf_counter() - t0
+
+    grad_fn, used_mode = gradient_fn(j_rev, j_fwd, len(keys), mode)
+    t0 = time.perf_counter()
+    grad_exec = grad_fn.lower(values).compile()
+    timing["gradient_compile_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    _, grad = grad_exec(values)
+    grad = np.asarray(jax.block_until_ready(grad), float)
+    timing["gradient_run_s"] = time.perf_counter() - t0
+    timing["gradient_over_forward"] = timing["gradient_run_s"] / max(timing["forward_run_s"], 1e-12)
+
+    labels = [short_name(k) for k in keys]
+    vals = np.asarray(values, float)
+    result: dict[str, Any] = {
+        "scenario": scenario.name, "metric": spec.name, "value": value, "samples": samples, "mode": used_mode,
+        "parameters": dict(zip(labels, keys)),
+        "parameter_values": dict(zip(labels, vals.tolist())),
+        "gradient": dict(zip(labels, grad.tolist())),
+        "normalised": dict(zip(labels, (vals * grad / value).tolist() if value else [None] * len(keys))),
+        "non_finite": [lab for lab, g in zip(labels, grad) if not np.isfinite(g)],
+        "timing": timing,
+    }
+    if not np.isfinite(value):
+        result["non_finite"] = labels
+    if check:
+        dtype = config["simulation"]["dtype"]
+        fd = finite_differences(forward, vals, FD_REL_STEP[dtype])
+        errors = relative_errors(grad, fd, vals)
+        result["finite_difference"] = dict(zip(labels, fd.tolist()))
+        result["relative_error"] = dict(zip(labels, errors.tolist()))
+        result["max_relative_error"] = float(np.max(errors))
+        result["check_tolerance"] = CHECK_TOLERANCE[dtype]
+        result["fd_relative_step"] = FD_REL_STEP[dtype]
+    result.update(run_metadata(config))
+    return result

@@ -1,0 +1,240 @@
+"""A corpus of bad inputs to the real command line: each is refused with exactly one ``error: ...`` line
+that names the key and the problem, exit status 2, no traceback, and before anything is compiled."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import jax
+import pytest
+from typer.testing import CliRunner
+
+from cli.main import app
+
+SMALL = """
+[simulation]
+duration_s = 1.0
+
+[sweep]
+samples = 10
+chunk_size = 4
+
+[[scenarios]]
+name = "a"
+overrides = { "vessel.sea_state" = 2 }
+
+[[scenarios]]
+name = "b"
+overrides = { "vessel.sea_state" = 6 }
+"""
+
+FILES = {
+    "small.toml": SMALL,
+    "unknown.toml": "[wind]\nsigmaa = 3\n",
+    "misplaced.toml": "[simulation]\nsea_state = 6\n",
+    "malformed.toml": "[wind\nsigma = 3\n",
+    "bad_scenario.toml": SMALL.replace('"vessel.sea_state" = 6', '"wind.sigm" = 3'),
+    "bad_scenario_value.toml": SMALL.replace('"vessel.sea_state" = 6', '"vessel.sea_state" = 9'),
+    "duplicate.toml": SMALL.replace('name = "b"', 'name = "a"'),
+    "scenario_samples.toml": SMALL.replace('"vessel.sea_state" = 6', '"sweep.samples" = 5'),
+    "scenario_typo.toml": SMALL.replace("[[scenarios]]", "[[scenario]]"),
+    "no_scenarios.toml": "scenarios = []\n",
+    "condition_conflict.toml": "[wind]\ncondition = 2\nsteady = 0.5\n",
+}
+
+# (id, command line with {d} for the corpus directory, text the error line must contain)
+CASES = [
+    ("unknown-key", ["simulate", "--set", "wind.sigm=3"],
+     "unknown config key 'wind.sigm' (did you mean 'wind.sigma'?)"),
+    ("misplaced-key", ["simulate", "--set", "simulation.sigma=3"],
+     "unknown config key 'simulation.sigma' (did you mean 'wind.sigma'?)"),
+    ("unknown-key-in-file", ["simulate", "{d}/unknown.toml"],
+     "unknown config key 'wind.sigmaa' (did you mean 'wind.sigma'?)"),
+    ("misplaced-key-in-file", ["simulate", "{d}/misplaced.toml"],
+     "unknown config key 'simulation.sea_state' (did you mean 'vessel.sea_state'?)"),
+    ("string-for-number", ["simulate", "--set", "wind.sigma=abc"],
+     "config key 'wind.sigma' must be a number, got string 'abc'"),
+    ("float-for-int", ["simulate", "--set", "vessel.sea_state=2.5"],
+     "config key 'vessel.sea_state' must be an integer"),
+    ("list-length", ["simulate", "--set", "quadrotor.inertia_kg_m2=[1, 2]"],
+     "config key 'quadrotor.inertia_kg_m2' must have 3 entries, got 2"),
+    ("number-for-bool", ["simulate", "--set", "options.zero_mean_rates=1"],
+     "config key 'options.zero_mean_rates' must be true or false"),
+    ("value-for-table", ["simulate", "--set", "wind=3"], "config key 'wind' must be a table"),
+    ("not-finite", ["simulate", "--set", "wind.sigma=inf"], "config key 'wind.sigma' must be finite"),
+    ("unknown-choice", ["simulate", "--set", "simulation.mode=land"],
+     "config key 'simulation.mode' must be one of rpc, rac, mission; got 'land'"),
+    ("override-syntax", ["simulate", "--set", "wind.sigma"], "override 'wind.sigma' must look like section.key=value"),
+    ("zero-step", ["simulate", "--set", "simulation.dt_s=0"], "config key 'simulation.dt_s' must be positive; got 0"),
+    ("negative-horizon", ["simulate", "--set", "simulation.duration_s=-1"],
+     "config key 'simulation.duration_s' must be positive; got -1"),
+    ("step-above-horizon", ["simulate", "--set", "simulation.duration_s=0.5", "--set", "simulation.dt_s=1"],
+     "config key 'simulation.dt_s' (1.0 s) must not exceed simulation.duration_s (0.5 s)"),
+    ("fraction-range", ["simulate", "--set", "dispersion.mass_fraction=1.5"],
+     "config key 'dispersion.mass_fraction' must be in [0, 1); got 1.5"),
+    ("samples-option-zero", ["sweep", "{d}/small.toml", "--samples", "0", "--out", "{d}/o1"],
+     "--samples must be at least 1; got 0"),
+    ("samples-key-zero", ["sweep", "{d}/small.toml", "--set", "sweep.samples=0", "--out", "{d}/o1"],
+     "config key 'sweep.samples' must be at least 1; got 0"),
+    ("chunk-option-zero", ["sweep", "{d}/small.toml", "--chunk-size", "0", "--out", "{d}/o1"],
+     "--chunk-size must be at least 1; got 0"),
+    ("chunk-key-negative", ["sweep", "{d}/small.toml", "--set", "sweep.chunk_size=-3", "--out", "{d}/o1"],
+     "config key 'sweep.chunk_size' must be at least 1; got -3"),
+    ("option-type", ["sweep", "{d}/small.toml", "--samples", "ten"], "Invalid value for '--samples'"),
+    ("unknown-option", ["sweep", "{d}/small.toml", "--sampels", "3"], "No such option: --sampels"),
+    ("unknown-sea-state", ["simulate", "--set", "vessel.sea_state=11"],
+     "config key 'vessel.sea_state' must be a sea state in 1..8"),
+    ("unknown-wind-condition", ["simulate", "--set", "wind.condition=3"],
+     "config key 'wind.condition' must be 0 (explicit wind.steady and wind.sigma), 1 (steady 0.5, sigma 8) or 2"),
+    ("wind-condition-conflict", ["simulate", "--set", "wind.condition=2", "--set", "wind.sigma=3"],
+     "config key 'wind.sigma' = 3 conflicts with wind.condition = 2 (which sets wind.sigma = 15)"),
+    ("wind-condition-conflict-in-file", ["simulate", "{d}/condition_conflict.toml"],
+     "config key 'wind.steady' = 0.5 conflicts with wind.condition = 2"),
+    ("thrust-excludes-hover", ["simulate", "--set", "saturation.thrust_max_N=10"],
+     "config key 'saturation.thrust_max_N' bounds [-25.0, 10.0] N must contain the hover thrust 19.6 N"),
+    ("thrust-bounds-order", ["simulate", "--set", "saturation.thrust_min_N=30"],
+     "config key 'saturation.thrust_min_N' (30.0) must be below saturation.thrust_max_N (25.0)"),
+    ("unstable-rac-gains", ["simulate", "--set", "controller.rac.k6=1"],
+     "config key 'controller.rac.k6' breaks the stability condition 2 k6 > kc5 of Theorem 2"),
+    ("unstable-rpc-gains-sweep", ["sweep", "{d}/small.toml", "--set", "controller.rpc.kc4=10", "--out", "{d}/o1"],
+     "scenario 'a': config key 'controller.rpc.kc4' breaks the stability condition 2 kc4 > kc3 + 1 of Theorem 1"),
+    ("missing-file", ["simulate", "{d}/no/such.toml"], "config file '{d}/no/such.toml' does not exist"),
+    ("directory-as-config", ["sweep", "{d}"], "config file '{d}' is a directory"),
+    ("malformed-toml", ["simulate", "{d}/malformed.toml"], "config file '{d}/malformed.toml' is not valid TOML"),
+    ("binary-garbage", ["sweep", "{d}/garbage.toml"], "config file '{d}/garbage.toml' cannot be read"),
+    ("bad-scenario-key", ["sweep", "{d}/bad_scenario.toml"],
+     "study scenario 'b': unknown config key 'wind.sigm' (did you mean 'wind.sigma'?)"),
+    ("bad-scenario-value", ["sweep", "{d}/bad_scenario_value.toml"],
+     "study scenario 'b': config key 'vessel.sea_state' must be a sea state in 1..8"),
+    ("duplicate-scenario", ["sweep", "{d}/duplicate.toml"], "study scenario name 'a' is used twice"),
+    ("scenario-overrides-study-key", ["sweep", "{d}/scenario_samples.toml"],
+     "study scenario 'b': key 'sweep.samples' applies to the whole study"),
+    ("scenarios-typo", ["sweep", "{d}/scenario_typo.toml"],
+     "unknown study key 'scenario' (did you mean '[[scenarios]]'?)"),
+    ("no-scenarios", ["sweep", "{d}/no_scenarios.toml"], "study key 'scenarios' must be a non-empty array of tables"),
+    ("out-holds-sweep", ["sweep", "{d}/small.toml", "--out", "{d}/held", "--no-progress"],
+     "output directory '{d}/held' holds a sweep already; pass --resume"),
+    ("resume-changed-config", ["sweep", "{d}/small.toml", "--out", "{d}/held", "--resume", "--set", "wind.sigma=3"],
+     "cannot resume: the config differs from the sweep in '{d}/held'"),
+    ("out-is-a-file", ["sweep", "{d}/small.toml", "--out", "{d}/small.toml"],
+     "output directory '{d}/small.toml' is a file"),
+    ("dry-run-validates", ["sweep", "{d}/small.toml", "--dry-run", "--set", "vessel.sea_state=0"],
+     "config key 'vessel.sea_state' must be a sea state in 1..8"),
+    ("dry-run-out-holds-sweep", ["sweep", "{d}/small.toml", "--dry-run", "--out", "{d}/held"],
+     "holds a sweep already"),
+    ("plot-non-sweep-dir", ["plot", "{d}"], "'{d}' is not a sweep directory: summary.json is missing"),
+    ("plot-damaged-sweep", ["plot", "{d}/damaged"], "cannot read the sweep in '{d}/damaged'"),
+]
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bad_input")
+    for name, text in FILES.items():
+        (d / name).write_text(text)
+    (d / "garbage.toml").write_bytes(bytes(range(256)) * 8)
+    from landing_jax.montecarlo.driver import _check_manifest
+    from landing_jax.montecarlo.study import load_study
+
+    _check_manifest(d / "held", load_study(d / "small.toml"), resume=False)  # a sweep's manifest, no run
+    (d / "damaged").mkdir()
+    (d / "damaged" / "summary.json").write_text("{not json")
+    (d / "damaged" / "landings.csv").write_text("scenario,sample\n")
+    return d
+
+
+@pytest.fixture
+def no_compile(monkeypatch):
+    """Record JAX lowering and compile events (tracing alone is fine) and fail if a rollout would be built."""
+    events: list[str] = []
+
+    def listener(name, *args, **kwargs):
+        if "backend_compile" in name or "to_mlir" in name:
+            events.append(name)
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("reached compilation")
+
+    import landing_jax.montecarlo.engine as engine
+    import landing_jax.simulate as simulate
+
+    monkeypatch.setattr(engine, "executable", refuse)
+    monkeypatch.setattr(simulate, "run_trajectory", refuse)
+    yield events
+    jax.monitoring.unregister_event_duration_listener(listener)
+
+
+def test_corpus_is_large_enough():
+    assert len(CASES) >= 25
+    assert len({case[0] for case in CASES}) == len(CASES)
+
+
+@pytest.mark.parametrize(("args", "message"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_one_line_exit_2_before_compiling(corpus, no_compile, args, message):
+    argv = [a.replace("{d}", str(corpus)) for a in args]
+    t0 = time.perf_counter()
+    result = CliRunner().invoke(app, argv)
+    elapsed = time.perf_counter() - t0
+    output = result.output
+    lines = [line for line in output.splitlines() if line.strip()]
+    assert result.exit_code == 2, output
+    assert len(lines) == 1, output
+    assert lines[0].startswith("error: "), output
+    assert message.replace("{d}", str(corpus)) in lines[0], output
+    assert "Traceback" not in output
+    assert not no_compile, f"compiled before refusing: {no_compile}"
+    assert elapsed < 5.0
+
+
+def test_allow_unstable_warns_and_goes_on(corpus, no_compile):
+    # With --allow-unstable the same gains give one warning line and the run goes on (here as far as the
+    # dry run: printing the plan, nothing compiled).
+    out = corpus / "unstable"
+    result = CliRunner().invoke(app, ["sweep", str(corpus / "small.toml"), "--dry-run", "--out", str(out),
+                                      "--set", "controller.rac.k8=5", "--allow-unstable"])
+    assert result.exit_code == 0, result.output
+    first = result.output.splitlines()[0]
+    assert first.startswith("warning: scenario 'a': config key 'controller.rac.k8' breaks the stability condition "
+                            "2 k8 > kc7 of Theorem 2") and "running anyway" in first
+    assert not out.exists() and not no_compile
+
+
+def test_stability_violations_lists_every_broken_condition():
+    from landing_jax import config as cfg
+
+    assert cfg.stability_violations(cfg.default_config()) == []
+    c = cfg.load_config(None, ["controller.rpc.k2=1", "controller.rpc.kc4=10", "controller.rac.kc6=2",
+                               "controller.rac.k8=10"])
+    found = cfg.stability_violations(c)
+    assert [v.split("'")[1] for v in found] == ["controller.rpc.k2", "controller.rpc.kc4", "controller.rac.k8",
+                                                 "controller.rac.kc6"]
+    assert all("\n" not in v for v in found)
+    # On the boundary (2 k6 = kc5) the strict inequality fails.
+    edge = cfg.load_config(None, ["controller.rac.k6=1.5", "controller.rac.kc5=3"])
+    assert len(cfg.stability_violations(edge)) == 1
+
+
+def test_wind_condition_sets_steady_and_sigma():
+    from landing_jax import config as cfg
+    from landing_jax.montecarlo.study import load_study
+
+    two = cfg.load_config(None, ["wind.condition=2"])
+    assert (two["wind"]["steady"], two["wind"]["sigma"]) == (1.0, 15.0)
+    one = cfg.load_config(None, ["wind.condition=1", "wind.sigma=8"])  # agreeing explicit values are fine
+    assert (one["wind"]["steady"], one["wind"]["sigma"]) == (0.5, 8.0)
+    assert cfg.load_config(None, ["wind.sigma=3"])["wind"]["sigma"] == 3.0  # condition 0: explicit values
+    study = load_study(Path(__file__).resolve().parents[1] / "configs/paper/rpc_sea_state_2.toml",
+                       ["wind.condition=0"])
+    assert study.scenarios[0].config["wind"]["sigma"] == 2.0
+    bad = cfg.default_config()
+    bad["wind"]["condition"] = 2  # set without load_config: validate refuses the inconsistent values
+    with pytest.raises(cfg.ConfigError, match="'wind.steady' must be 1 under wind.condition = 2"):
+        cfg.validate(bad)
+
+
+def test_no_compile_fixture_sees_a_compilation(no_compile):
+    jax.jit(lambda x: x * 3.0 + 0.125)(1.0)  # a fresh function: one lowering and one compile
+    assert no_compile
