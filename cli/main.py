@@ -128,9 +128,27 @@ def sweep(
     allow_unstable: UnstableOpt = False,
     dry_run: Annotated[bool, typer.Option(
         "--dry-run", help="Print the plan and estimates; run, write and compile nothing.")] = False,
+    distributed: Annotated[bool, typer.Option(
+        "--distributed", help="Multi-host: jax.distributed.initialize() from the environment; each process "
+                              "runs its share of the chunks into a shared --out.")] = False,
 ) -> None:
     """Monte-Carlo sweep: N samples per scenario; writes landings.csv, summary.json and plots to --out."""
-    from landing_jax.montecarlo.driver import SweepError, plan, run_sweep
+    from landing_jax.montecarlo.driver import SweepError, SweepIncomplete, plan, run_sweep
+
+    if distributed:
+        import os
+
+        import jax
+
+        # The coordinator comes from JAX_COORDINATOR_ADDRESS (read by JAX); the process count and id from
+        # JAX_NUM_PROCESSES / JAX_PROCESS_ID when set, else from JAX's cluster detection (SLURM, Open MPI, ...).
+        kwargs = {key: int(os.environ[env]) for env, key in (("JAX_NUM_PROCESSES", "num_processes"),
+                                                             ("JAX_PROCESS_ID", "process_id"))
+                  if os.environ.get(env, "").isdigit()}
+        try:
+            jax.distributed.initialize(**kwargs)
+        except (RuntimeError, ValueError) as err:
+            fail(f"--distributed: cannot initialise jax.distributed: {str(err).splitlines()[0]}")
     from landing_jax.montecarlo.study import load_study
 
     extra = list(set_ or [])
@@ -156,6 +174,9 @@ def sweep(
         return
     try:
         summary = run_sweep(study, out, resume=resume, progress=not no_progress, plots=not no_plots)
+    except SweepIncomplete as err:
+        typer.echo(str(err))
+        return
     except SweepError as err:
         fail(str(err))
     except KeyboardInterrupt:
@@ -348,7 +369,69 @@ def tune(
     typer.echo(f"wrote {out}/tuned.toml (for sweep), tuning.json, tuning_history.png")
 
 
+@app.command()
+def bench(
+    quick: Annotated[bool, typer.Option("--quick", help="Fewer batch sizes, short horizons (< 5 min).")] = False,
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("results/bench"),
+) -> None:
+    """Throughput benchmark: the engine against NumPy, SciPy and diffrax; writes bench.json and plots."""
+    from landing_jax.bench import BenchError, run_bench
+
+    try:
+        run_bench(quick, out, echo=typer.echo)
+    except BenchError as err:
+        fail(str(err), code=1)
+    except OSError as err:
+        fail(f"cannot write to '{out}': {err.strerror or err}")
+
+
+@app.command()
+def reproduce(
+    samples: Annotated[int, typer.Option("--samples", help="Samples per Fig. 8 scenario (1000: the paper's).")] = 1000,
+    out: Annotated[Path, typer.Option("--out", help="Report directory.")] = Path("results/reproduce"),
+    seed: Annotated[int, typer.Option("--seed", help="Master seed of every run.")] = 0,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bars or stage lines.")] = False,
+) -> None:
+    """Run Section 5 (RPC, RAC, Fig. 8, WDAE, paper-literal options); write DIR/report.md beside the paper's claims."""
+    from landing_jax.montecarlo.driver import SweepError
+    from landing_jax.reproduce import ReproduceError
+    from landing_jax.reproduce import reproduce as run
+
+    if samples < 1:
+        fail(f"--samples must be at least 1; got {samples}")
+    try:
+        report = run(out, samples=samples, seed=seed, progress=not no_progress,
+                     log=lambda message: typer.echo(message, err=True))
+    except (ConfigError, ReproduceError, SweepError) as err:
+        fail(str(err))
+    except OSError as err:
+        fail(f"cannot write to '{out}': {err.strerror or err}")
+    for row in report["claims"]:
+        typer.echo(f"{row['verdict']:15s} {row['id']}")
+    typer.echo(f"wrote {out}/report.md, report.json{', report.html' if report['html'] else ''} and "
+               f"{len(report['figures'])} figures in {report['timing']['total_s']:.0f} s")
+
+
+def use_host_devices() -> None:
+    """One XLA host device per CPU core, so a sweep's sample axis is sharded over every core.
+
+    Set before JAX initialises its backend (importing JAX does not). Keeps an ``XLA_FLAGS`` that already
+    sets the device count; ``LANDING_JAX_HOST_DEVICES=N`` chooses N (1 disables the sharding). Results
+    are bitwise identical whatever the count (tests/test_sharding.py).
+    """
+    import os
+
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" in flags:
+        return
+    count = os.environ.get("LANDING_JAX_HOST_DEVICES") or str(min(os.cpu_count() or 1, 8))
+    if count.isdigit() and int(count) > 1:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
 def main() -> None:  # pragma: no cover
+    """Console entry point: ``landing-jax``."""
+    use_host_devices()
     app()
 
 

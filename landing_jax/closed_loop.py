@@ -55,6 +55,9 @@ class Settings:
     centre_wave_displacement: bool
     record_every: int
     dtype: str
+    # White noise of step i is the mean of this many draws on a grid dt / noise_substeps (the same
+    # Brownian path at every step that divides it): 1 in production, > 1 for step-size studies.
+    noise_substeps: int = 1
 
 
 class InitialConditions(NamedTuple):
@@ -398,6 +401,20 @@ def relative_state(y: LoopState) -> tuple[Array, Array, Array]:
     return y.quad.position - y.vessel.position, vel, y.quad.euler - y.vessel.euler
 
 
+def step_noise(noise_key: Array, i: Array, substeps: int = 1) -> Array:
+    """Unit-variance white-noise sample (6,) of step ``i`` (float32), MODEL_NOTES 9.
+
+    With ``substeps`` k > 1 it is ``sqrt(k)`` times the mean of the k draws of the sub-steps
+    ``i k .. i k + k - 1``: a run at ``dt`` with k sub-steps and a run at ``dt / k`` then integrate the
+    same Brownian path, so their difference is discretisation error only.
+    """
+    if substeps == 1:
+        return jax.random.normal(jax.random.fold_in(noise_key, i), (6,), RANDOM_DTYPE)
+    draws = jax.vmap(lambda j: jax.random.normal(jax.random.fold_in(noise_key, i * substeps + j), (6,),
+                                                  RANDOM_DTYPE))(jnp.arange(substeps, dtype=i.dtype))
+    return jnp.sqrt(jnp.asarray(substeps, RANDOM_DTYPE)) * jnp.mean(draws, axis=0)
+
+
 def crossing(z0: Array, z1: Array, level: Array) -> tuple[Array, Array]:
     """Whether a step from altitude ``z0`` to ``z1`` crosses down through ``level``, and where.
 
@@ -464,7 +481,7 @@ def make_stepper(params: Params, settings: Settings, seed: Array, index: Array, 
     def step(carry: StepCarry, i):
         y, phase, status = carry.y, carry.phase, carry.status
         t = i.astype(dtype) * dt
-        noise = noise_scale * jax.random.normal(jax.random.fold_in(noise_key, i), (6,), RANDOM_DTYPE).astype(dtype)
+        noise = noise_scale * step_noise(noise_key, i, settings.noise_substeps).astype(dtype)
         y_next, diag = rk4_step(f, t, y, dt, (params, noise, carry.wave_phase, phase), aux=record)
         active = (status == RUNNING) & (t + 0.5 * dt < mission.time_limit)
         pos0, vel0, eul0 = (diag.rel_position, diag.rel_velocity, diag.rel_euler) if record else relative_state(y)

@@ -28,7 +28,7 @@ def test_simulate_writes_trajectory_summary_and_figures(tmp_path):
                 "vessel_position_m"):
         assert key in traj
         assert traj[key].shape[0] == traj["t"].shape[0]
-    assert np.allclose(np.diff(traj["t"]), 2 * 0.005)
+    assert np.allclose(np.diff(traj["t"]), 2 * 0.02)
     for name in summary["figures"]:
         assert (out / name).stat().st_size > 10_000
     assert len(summary["figures"]) == 6

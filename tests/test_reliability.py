@@ -97,7 +97,7 @@ def test_same_seed_gives_identical_files(float32_runs):
 def test_results_record_config_seed_dtype_step_options_versions_and_prng(float32_runs):
     (a, _), _ = float32_runs
     summary = json.loads((a / "summary.json").read_text())
-    assert summary["seed"] == 0 and summary["dtype"] == "float32" and summary["dt_s"] == 0.005
+    assert summary["seed"] == 0 and summary["dtype"] == "float32" and summary["dt_s"] == 0.02
     assert summary["options"]["turbulence_coupling"] == "drag"
     for key in ("landing_jax_version", "jax_version", "jaxlib_version", "numpy_version", "python_version"):
         assert summary[key]
@@ -143,7 +143,7 @@ def test_dry_run_prints_the_plan_and_writes_nothing(study_path, float32_runs, tm
         jax.monitoring.unregister_event_duration_listener(listener)
     assert fresh.exit_code == 0, fresh.output
     text = fresh.output
-    assert "plan: 2 scenario(s) x 32 samples = 64 samples, seed 0, float32, dt 0.005 s" in text
+    assert "plan: 2 scenario(s) x 32 samples = 64 samples, seed 0, float32, dt 0.02 s" in text
     assert "w1_ss2" in text and "w2_ss6" in text and "sea state 6" in text
     assert "wind 1 N, sigma 15 (condition 2)" in text
     assert "chunks: 4 of 16 samples (batches padded to 32); 0 already saved, 4 to run; 1 executable(s) to compile" \

@@ -24,19 +24,20 @@ def saturate(thrust_cmd: Array, torque_cmd: Array, bounds: SaturationBounds) -> 
 
 
 def safe_norm(x: Array) -> Array:
-    """Euclidean norm whose gradient at zero is zero instead of NaN."""
-    sq = x * x if x.ndim == 0 else sum(x[i] * x[i] for i in range(x.shape[0]))
+    """Euclidean norm over axis 0 (a (3,) vector, or batch-last (3, B)); its gradient at zero is zero."""
+    sq = sum(x[i] * x[i] for i in range(x.shape[0]))
     positive = sq > 0
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
 
 
-def boundary_layer(bound: Array, surface: Array, kappa: Array) -> Array:
+def boundary_layer(bound: Array, surface: Array, kappa: Array, vector: bool = True) -> Array:
     """Robust term of eqs. (14), (26), (39), (45) with the squared inner branch (MODEL_NOTES 14).
 
     ``bound * s / |s|`` outside the layer ``bound |s| > kappa``, ``bound^2 s / kappa`` inside; the two
-    branches agree on the boundary. ``surface`` is () or (n,).
+    branches agree on the boundary. ``surface`` is a vector along axis 0 (``vector=True``) or a
+    scalar per sample (``vector=False``).
     """
-    norm = safe_norm(surface)
+    norm = safe_norm(surface) if vector else jnp.abs(surface)
     outside = bound * norm > kappa
     divisor = jnp.where(outside, norm, 1.0)
     return jnp.where(outside, bound * surface / divisor, bound**2 * surface / kappa)

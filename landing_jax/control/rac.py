@@ -16,7 +16,7 @@ from landing_jax.control.common import SaturationBounds, boundary_layer, safe_no
 from landing_jax.control.rpc import ControlOutput
 from landing_jax.physics.quadrotor import QuadState
 from landing_jax.physics.relative import RelativeMotion
-from landing_jax.physics.rotations import matvec
+from landing_jax.physics.rotations import cos, cross3, matvec
 from landing_jax.physics.vessel import VesselState
 
 
@@ -88,8 +88,8 @@ def rac_law(
     s3 = z_dot + g.k5 * z  # eq. (36)
     f3 = -rel.quad_velocity[2]  # F_3 = -R_t1^3 V_1, eq. (37)
     phi3 = g.k5 * z_dot - gravity - rel.vessel_accel[2]  # Phi_3, eq. (37) with k5 z' (MODEL_NOTES 17)
-    gamma3 = boundary_layer(state.force_bound, s3, g.kappa3)  # eq. (39)
-    cos_tilt = jnp.cos(quad.euler[0]) * jnp.cos(quad.euler[1])  # n(eta_1), MODEL_NOTES 17
+    gamma3 = boundary_layer(state.force_bound, s3, g.kappa3, vector=False)  # eq. (39)
+    cos_tilt = cos(quad.euler[0]) * cos(quad.euler[1])  # n(eta_1), MODEL_NOTES 17
     thrust_cmd = (
         -g.k6 * s3 + g.kc5 * state.antiwindup_force - f3 * state.drag_est - phi3 * state.mass_est - gamma3
     ) / cos_tilt  # eq. (38)
@@ -105,8 +105,8 @@ def rac_law(
         + matvec(rel.quad_rate_inv, g.k7 * (rel.quad_euler_rate - rel.vessel_euler_rate))
         - rel.vessel_rate_accel
     )
-    phi4_times_inertia = -jnp.cross(w, w * state.inertia_est) + v * state.inertia_est
-    phi4_transpose_r = w * jnp.cross(w, r4) + v * r4
+    phi4_times_inertia = -cross3(w, w * state.inertia_est) + v * state.inertia_est
+    phi4_transpose_r = w * cross3(w, r4) + v * r4
     gamma4 = boundary_layer(state.torque_bound, r4, g.kappa4)  # eq. (45)
     torque_cmd = -g.k8 * r4 + g.kc7 * state.antiwindup_torque - phi4_times_inertia - f2 * state.rot_drag_est - gamma4
 

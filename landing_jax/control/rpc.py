@@ -15,7 +15,7 @@ from jax import Array
 from landing_jax.control.common import SaturationBounds, boundary_layer, safe_norm, saturate
 from landing_jax.physics.quadrotor import QuadState
 from landing_jax.physics.relative import RelativeMotion
-from landing_jax.physics.rotations import dot3, matvec
+from landing_jax.physics.rotations import cos, cross3, dot3, matvec, sincos
 
 
 class RPCState(NamedTuple):
@@ -98,12 +98,12 @@ def desired_attitude(pi_vec: Array, yaw: Array, max_tilt: Array) -> Array:
     """Eq. (19) with ``|Pi|`` and clipped arguments (MODEL_NOTES 15); (3,) N, () rad -> (3,) rad."""
     magnitude = safe_norm(pi_vec)
     magnitude = jnp.where(magnitude > 0, magnitude, 1.0)
-    sy, cy = jnp.sin(yaw), jnp.cos(yaw)
+    sy, cy = sincos(yaw)
     roll = jnp.arcsin(jnp.clip((pi_vec[0] * sy - pi_vec[1] * cy) / magnitude, -_CLIP, _CLIP))
     roll = jnp.clip(roll, -max_tilt, max_tilt)
-    pitch_arg = (pi_vec[0] * cy + pi_vec[1] * sy) / (magnitude * jnp.cos(roll))
+    pitch_arg = (pi_vec[0] * cy + pi_vec[1] * sy) / (magnitude * cos(roll))
     pitch = jnp.clip(jnp.arcsin(jnp.clip(pitch_arg, -_CLIP, _CLIP)), -max_tilt, max_tilt)
-    return jnp.stack([roll, pitch, yaw])
+    return jnp.stack([roll, pitch, jnp.broadcast_to(yaw, roll.shape)])
 
 
 def rpc_law(
@@ -122,15 +122,14 @@ def rpc_law(
         adapt_disturbance: () 1.0 for the full method, 0.0 for WDAE (bound estimates held, MODEL_NOTES 20).
     """
     g = gains
-    g_vec = jnp.stack([jnp.zeros_like(gravity), jnp.zeros_like(gravity), gravity])
     # Outer loop, eqs. (10)-(15).
     pos_err = rel.position - g.position_setpoint
     s1 = rel.velocity + g.k1 * pos_err  # eq. (10)
     f1 = -rel.quad_velocity  # F_1 = -L(R_t1 V_1), eq. (12)
-    phi1 = g.k1 * rel.velocity - g_vec - rel.vessel_accel  # Phi_1, eq. (12) with V2_bar (eq. (8))
+    phi1 = (g.k1 * rel.velocity - rel.vessel_accel).at[2].add(-gravity)  # Phi_1, eq. (12), V2_bar of eq. (8)
     gamma1 = boundary_layer(state.force_bound, s1, g.kappa1)  # eq. (14)
     pi_vec = -g.k2 * s1 + g.kc1 * state.antiwindup_force - f1 * state.drag_est - phi1 * state.mass_est - gamma1
-    cos_tilt = jnp.cos(quad.euler[0]) * jnp.cos(quad.euler[1])
+    cos_tilt = cos(quad.euler[0]) * cos(quad.euler[1])
     thrust_cmd = pi_vec[2] / cos_tilt  # eq. (17)
     eta_d = desired_attitude(pi_vec, g.yaw_setpoint, g.max_tilt)  # eq. (19)
 
@@ -150,8 +149,8 @@ def rpc_law(
         + matvec(rel.quad_rate_inv_dot, g.k3 * att_err - x2)
     )
     w = quad.omega
-    phi2_times_inertia = -jnp.cross(w, w * state.inertia_est) + v * state.inertia_est
-    phi2_transpose_r = w * jnp.cross(w, r2) + v * r2  # Phi2_hat^T r, since (S L)^T = -L S
+    phi2_times_inertia = -cross3(w, w * state.inertia_est) + v * state.inertia_est
+    phi2_transpose_r = w * cross3(w, r2) + v * r2  # Phi2_hat^T r, since (S L)^T = -L S
     gamma2 = boundary_layer(state.torque_bound, r2, g.kappa2)  # eq. (26)
     torque_cmd = -g.k4 * r2 + g.kc3 * state.antiwindup_torque - phi2_times_inertia - f2 * state.rot_drag_est - gamma2
 

@@ -47,6 +47,17 @@ class SweepError(RuntimeError):
     """A sweep that cannot start or continue (one-line message)."""
 
 
+class SweepIncomplete(SweepError):
+    """This process finished its share of a multi-process sweep; others' chunks are still missing."""
+
+
+def _process_share() -> tuple[int, int]:
+    """(number of processes, this process's index): (1, 0) unless ``jax.distributed`` is initialised."""
+    import jax
+
+    return jax.process_count(), jax.process_index()
+
+
 def _chunk_path(out: Path, scenario: str, k: int) -> Path:
     return out / "chunks" / scenario / f"chunk_{k:06d}.npz"
 
@@ -86,7 +97,10 @@ def _remove_stale_temporaries(out: Path) -> None:
 @contextlib.contextmanager
 def _exclusive(out: Path) -> Iterator[None]:
     """Hold an exclusive lock on ``out/.lock`` (released by the OS even on a hard kill)."""
-    with open(out / ".lock", "a") as handle:
+    import jax
+
+    name = ".lock" if jax.process_count() == 1 else f".lock.{jax.process_index()}"  # multi-host: one per process
+    with open(out / name, "a") as handle:
         try:
             fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -253,6 +267,9 @@ def _run_locked(study: Study, out: Path, progress: bool, plots: bool) -> dict[st
         if columns is not None:
             saved[(c["scenario"], c["chunk"])] = columns
     todo = [c for c in chunks if (c["scenario"], c["chunk"]) not in saved]
+    processes, rank = _process_share()
+    if processes > 1:  # multi-host (jax.distributed): each process runs every processes-th chunk of the plan
+        todo = [c for c in todo if chunks.index(c) % processes == rank]
     done_samples = sum(c["stop"] - c["first"] for c in chunks if c not in todo)
     batch = engine.padded_size(min(study.chunk_size, study.samples))  # one shape for every chunk
     compile_s = 0.0
@@ -276,6 +293,9 @@ def _run_locked(study: Study, out: Path, progress: bool, plots: bool) -> dict[st
             _save_chunk(path, columns)
             saved[(chunk["scenario"], chunk["chunk"])] = _load_chunk(path)  # as a resumed run would read it
             bar.update(len(indices))
+    if len(saved) < len(chunks):  # multi-host: the other processes' chunks are not all on disk yet
+        raise SweepIncomplete(f"process {rank} of {processes} saved its chunks in '{out}'; {len(chunks) - len(saved)} "
+                              "chunks of other processes are missing: rerun with --resume when all are done")
     table = {s.name: _concat([saved[(c["scenario"], c["chunk"])] for c in chunks if c["scenario"] == s.name])
              for s in study.scenarios}
     summary = _summary(study, table)

@@ -2,8 +2,10 @@
 
 All scenarios of a study that share the static settings (step, dtype, options) run through ONE
 compiled function: start mode, trigger, time limit, sea state, wind and WDAE are array parameters.
-Batches are padded to a multiple of ``LANE_PAD`` samples, which keeps every sample on the same
-vectorised code path, so a sample's result is bitwise independent of the batch and chunk size.
+Batches are padded to a multiple of ``LANE_PAD`` samples per device, which keeps every sample on the
+same vectorised code path, so a sample's result is bitwise independent of the batch and chunk size.
+The sample axis is sharded over all local devices (``jax.sharding``; one compiled program); on a CPU,
+``XLA_FLAGS=--xla_force_host_platform_device_count=N`` makes N host devices, one per core.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from landing_jax.closed_loop import LANDED, STATUS_NAMES, Outcome, Params, Settings, build, rollout_outcome
 from landing_jax.montecarlo.study import Scenario
@@ -105,20 +108,37 @@ def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, flo
     executable and the seconds spent compiling it now (0.0 when it was cached).
     """
     leaves, treedef = jax.tree_util.tree_flatten(params)
-    key = (settings, batch, treedef, tuple((x.shape, str(x.dtype)) for x in leaves))
+    devices = sample_devices(batch)
+    key = (settings, batch, treedef, tuple((x.shape, str(x.dtype)) for x in leaves), tuple(devices))
     if key in _EXECUTABLES:
         return _EXECUTABLES[key], 0.0
     t0 = time.perf_counter()
-    abstract = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), params)
-    compiled = compiled_batch(settings).lower(
-        abstract, jax.ShapeDtypeStruct((), jnp.uint32), jax.ShapeDtypeStruct((batch,), jnp.int32)).compile()
+    mesh = Mesh(np.array(devices), ("samples",))
+    replicated, split = NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec("samples"))
+    abstract = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=replicated), params)
+    fn = jax.jit(compiled_batch(settings), out_shardings=split)
+    compiled = fn.lower(abstract, jax.ShapeDtypeStruct((), jnp.uint32, sharding=replicated),
+                        jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=split)).compile()
     _EXECUTABLES[key] = compiled
     return compiled, time.perf_counter() - t0
 
 
+def sample_devices(batch: int | None = None) -> list:
+    """The local devices the sample axis is sharded over (all of them; one if ``batch`` does not split)."""
+    devices = jax.local_devices()
+    if batch is not None and batch % (LANE_PAD * len(devices)):
+        return devices[:1]
+    return devices
+
+
 def padded_size(n: int) -> int:
-    """``n`` rounded up to a multiple of ``LANE_PAD``."""
-    return -(-n // LANE_PAD) * LANE_PAD
+    """``n`` rounded up to a multiple of ``LANE_PAD`` per local device.
+
+    Each device's shard is then a multiple of ``LANE_PAD`` too, so every sample runs the same
+    vectorised code whatever the batch size or the number of devices (bitwise-identical results).
+    """
+    quantum = LANE_PAD * len(jax.local_devices())
+    return -(-n // quantum) * quantum
 
 
 def padded(indices: np.ndarray, size: int | None = None) -> np.ndarray:
@@ -135,7 +155,8 @@ def run_batch(params: Params, settings: Settings, seed: int, indices: np.ndarray
     """
     idx = padded(np.asarray(indices, np.int32), size)
     fn, _ = executable(params, settings, len(idx))
-    out = fn(params, jnp.asarray(seed, jnp.uint32), jnp.asarray(idx))
+    mesh = Mesh(np.array(sample_devices(len(idx))), ("samples",))
+    out = fn(params, jnp.asarray(seed, jnp.uint32), jax.device_put(idx, NamedSharding(mesh, PartitionSpec("samples"))))
     n = len(indices)
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], jax.device_get(out))
 

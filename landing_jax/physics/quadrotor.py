@@ -7,7 +7,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
-from landing_jax.physics.rotations import euler_rate_matrix, matvec, rmatvec, rotation
+from landing_jax.physics.rotations import cross3, euler_rate_matrix, matvec, rotation
 
 
 class QuadState(NamedTuple):
@@ -52,17 +52,16 @@ def quad_derivative(
         torque_dist: (3,) body-frame disturbance torque ``d_m``, N m.
     """
     rot = rotation(state.euler)
-    gravity = jnp.stack([jnp.zeros_like(params.gravity), jnp.zeros_like(params.gravity), params.gravity])
     force = jnp.stack([jnp.zeros_like(thrust), jnp.zeros_like(thrust), thrust])
     # eq. (2): m V' + m S(W) V = F - K_t V - m R^T g + d_f
     velocity_dot = (
-        -jnp.cross(state.omega, state.velocity)
+        -cross3(state.omega, state.velocity)
         + (force - params.drag * state.velocity + force_dist) / params.mass
-        - rmatvec(rot, gravity)
+        - params.gravity * rot[2]  # R^T [0, 0, g] = g (third row of R)
     )
     # eq. (2): I W' + S(W) I W = tau - K_r W + d_m
     omega_dot = (
-        torque - params.rot_drag * state.omega + torque_dist - jnp.cross(state.omega, params.inertia * state.omega)
+        torque - params.rot_drag * state.omega + torque_dist - cross3(state.omega, params.inertia * state.omega)
     ) / params.inertia
     return QuadState(
         position=matvec(rot, state.velocity),  # eq. (1)

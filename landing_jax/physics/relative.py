@@ -8,11 +8,11 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 from jax import Array
 
 from landing_jax.physics.quadrotor import QuadState
 from landing_jax.physics.rotations import (
+    cross3,
     euler_rate_matrix,
     euler_rate_matrix_inv,
     euler_rate_matrix_inv_dot,
@@ -61,7 +61,7 @@ def relative_motion(
     rinv = euler_rate_matrix_inv(quad.euler)
     rinv_dot = euler_rate_matrix_inv_dot(quad.euler, quad_euler_rate)
     # R_t2' V_2 = R_t2 S(Omega_2) V_2
-    vessel_accel = matvec(rot2, jnp.cross(vessel.omega, vessel.velocity) + vessel_velocity_bar)
+    vessel_accel = matvec(rot2, cross3(vessel.omega, vessel.velocity) + vessel_velocity_bar)
     # R_r12' Omega_2 = (R_r1^-1)' R_r2 Omega_2 + R_r1^-1 R_r2' Omega_2; R_r12 = R_r1^-1 R_r2
     _, rr2_dot_omega = jax.jvp(lambda e: matvec(euler_rate_matrix(e), vessel.omega), (vessel.euler,),
                                (vessel_euler_rate,))

@@ -12,6 +12,25 @@ import jax.numpy as jnp
 from jax import Array
 
 
+def sincos(x: Array) -> tuple[Array, Array]:
+    """``(sin x, cos x)``: the one place the models take sines and cosines.
+
+    (A vectorisable float32 polynomial was tried here and measured no faster inside the fused step
+    than XLA's own ``sin``/``cos``; see the README's performance notes.)
+    """
+    return jnp.sin(x), jnp.cos(x)
+
+
+def sin(x: Array) -> Array:
+    """``sin x`` through :func:`sincos`."""
+    return sincos(x)[0]
+
+
+def cos(x: Array) -> Array:
+    """``cos x`` through :func:`sincos`."""
+    return sincos(x)[1]
+
+
 def matvec(m: Array, v: Array) -> Array:
     """``m @ v`` for a (3, 3) matrix, written elementwise.
 
@@ -31,6 +50,11 @@ def dot3(a: Array, b: Array) -> Array:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+def cross3(a: Array, b: Array) -> Array:
+    """``a x b`` along axis 0, component-wise (works for (3,) and batch-last (3, B) arrays)."""
+    return jnp.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def skew(w: Array) -> Array:
     """Skew-symmetric matrix ``S(w)`` with ``S(w) a = w x a``; ``w`` (3,) -> (3, 3)."""
     zero = jnp.zeros_like(w[0])
@@ -43,9 +67,9 @@ def skew(w: Array) -> Array:
 
 def rotation(eta: Array) -> Array:
     """Body-to-inertial rotation ``R_t(eta)`` of eq. (1); (3,) rad -> (3, 3)."""
-    sphi, cphi = jnp.sin(eta[0]), jnp.cos(eta[0])
-    sth, cth = jnp.sin(eta[1]), jnp.cos(eta[1])
-    spsi, cpsi = jnp.sin(eta[2]), jnp.cos(eta[2])
+    sphi, cphi = sincos(eta[0])
+    sth, cth = sincos(eta[1])
+    spsi, cpsi = sincos(eta[2])
     return jnp.stack([
         jnp.stack([cth * cpsi, sth * cpsi * sphi - spsi * cphi, sth * cpsi * cphi + spsi * sphi]),
         jnp.stack([cth * spsi, sth * spsi * sphi + cpsi * cphi, sth * spsi * cphi - cpsi * sphi]),
@@ -55,8 +79,10 @@ def rotation(eta: Array) -> Array:
 
 def euler_rate_matrix(eta: Array) -> Array:
     """``R_r(eta)`` of eq. (1): Euler rates = ``R_r`` @ body rates; (3,) rad -> (3, 3)."""
-    sphi, cphi = jnp.sin(eta[0]), jnp.cos(eta[0])
-    tth, secth = jnp.tan(eta[1]), 1.0 / jnp.cos(eta[1])
+    sphi, cphi = sincos(eta[0])
+    sth, cth = sincos(eta[1])
+    secth = 1.0 / cth
+    tth = sth * secth
     one, zero = jnp.ones_like(sphi), jnp.zeros_like(sphi)
     return jnp.stack([
         jnp.stack([one, sphi * tth, cphi * tth]),
@@ -67,8 +93,8 @@ def euler_rate_matrix(eta: Array) -> Array:
 
 def euler_rate_matrix_inv(eta: Array) -> Array:
     """``R_r(eta)^{-1}``: body rates = ``R_r^{-1}`` @ Euler rates; (3,) rad -> (3, 3)."""
-    sphi, cphi = jnp.sin(eta[0]), jnp.cos(eta[0])
-    sth, cth = jnp.sin(eta[1]), jnp.cos(eta[1])
+    sphi, cphi = sincos(eta[0])
+    sth, cth = sincos(eta[1])
     one, zero = jnp.ones_like(sphi), jnp.zeros_like(sphi)
     return jnp.stack([
         jnp.stack([one, zero, -sth]),
@@ -79,8 +105,8 @@ def euler_rate_matrix_inv(eta: Array) -> Array:
 
 def euler_rate_matrix_inv_dot(eta: Array, eta_dot: Array) -> Array:
     """Time derivative of ``R_r(eta)^{-1}`` along ``eta_dot`` (MODEL_NOTES 16); (3,), (3,) -> (3, 3)."""
-    sphi, cphi = jnp.sin(eta[0]), jnp.cos(eta[0])
-    sth, cth = jnp.sin(eta[1]), jnp.cos(eta[1])
+    sphi, cphi = sincos(eta[0])
+    sth, cth = sincos(eta[1])
     dphi, dth = eta_dot[0], eta_dot[1]
     zero = jnp.zeros_like(sphi)
     return jnp.stack([

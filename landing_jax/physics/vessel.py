@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from landing_jax.physics.rotations import euler_rate_matrix, matvec, rotation
+from landing_jax.physics.rotations import euler_rate_matrix, matvec, rotation, sin
 
 # Table 2: sample amplitudes (heave m, roll deg, pitch deg) and frequencies (Hz), [heave, roll, pitch].
 TABLE2_AMPLITUDE = {2: (0.137, 0.216, 0.399), 6: (1.652, 2.59, 4.791)}
@@ -92,7 +92,7 @@ def wave_acceleration_amplitude(amplitude: np.ndarray, frequency: np.ndarray, mo
 
 def translational_disturbance(t: Array, params: VesselParams) -> Array:
     """``d_t(t)`` of Section 5.1, (3,): ``[d_t1 N, d_t2 N, d_t3 m/s^2]``."""
-    terms = params.dist_amp * jnp.sin(params.dist_freq * t)
+    terms = params.dist_amp * sin(params.dist_freq * t)
     value = terms[0] + terms[1]
     return jnp.stack([value, value, value])
 
@@ -103,7 +103,7 @@ def nominal_acceleration(t: Array, state: VesselState, params: VesselParams, pha
     d11, d22, d33 = params.damping
     u, v, _ = state.velocity
     r = state.omega[2]
-    wave = params.wave_accel * jnp.sin(params.wave_freq * t + phase)
+    wave = params.wave_accel * sin(params.wave_freq * t + phase)
     v_bar = jnp.stack([
         m22 / m11 * v * r - d11 / m11 * u + params.thrust[0] / m11,
         -m11 / m22 * u * r - d22 / m22 * v + params.thrust[1] / m22,

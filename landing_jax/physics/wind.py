@@ -15,6 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from landing_jax.physics.rotations import cos
+
 SECOND_ORDER_CHANNELS = (0, 3)  # x, roll
 THIRD_ORDER_CHANNELS = (1, 2, 4, 5)  # y, z, pitch, yaw
 CHANNEL_ORDER = np.array([0, 2, 3, 1, 4, 5])  # position of channel c in concat(second, third) outputs
@@ -55,23 +57,22 @@ class WindParams(NamedTuple):
 
 
 def _rowsum(x: Array) -> Array:
-    """Sum over the last (static, small) axis in a fixed order."""
-    total = x[..., 0]
-    for k in range(1, x.shape[-1]):
-        total = total + x[..., k]
+    """Sum over axis 1 (the filter-order axis; a batch axis may follow) in a fixed order."""
+    total = x[:, 0]
+    for k in range(1, x.shape[1]):
+        total = total + x[:, k]
     return total
 
 
 def _companion(state: Array, coeffs: Array, u: Array) -> Array:
     """Controllable canonical form ``x' = A x + B u`` for one channel; ``coeffs`` low order first."""
     last = u - _rowsum(coeffs * state)
-    return jnp.concatenate([state[..., 1:], last[..., None]], axis=-1)
+    return jnp.concatenate([state[:, 1:], last[:, None]], axis=1)
 
 
 def _coefficients(q: Array, poly: tuple[float, ...], lead: int) -> Array:
-    """Coefficients ``c_k q^(lead - k)`` for k = 0..n-1; q (m,) -> (m, n)."""
-    powers = jnp.arange(len(poly))
-    return jnp.asarray(poly, q.dtype) * q[:, None] ** (lead - powers).astype(q.dtype)
+    """Coefficients ``c_k q^(lead - k)`` for k = 0..n-1 along axis 1; q (m,) -> (m, n), (m, 1) -> (m, n, 1)."""
+    return jnp.stack([poly[k] * q ** (lead - k) for k in range(len(poly))], axis=1)
 
 
 def filter_coefficients(params: WindParams) -> tuple[Array, Array, Array, Array]:
@@ -102,7 +103,7 @@ def turbulence(state: WindState, params: WindParams) -> Array:
 
 def steady_gust(t: Array, params: WindParams) -> Array:
     """Steady wind plus gust ``[W_x, W_y, W_z]`` (= ``[W_phi, W_theta, W_psi]``) at time t, (3,)."""
-    return params.steady + params.gust_amp * jnp.cos(params.gust_freq * t)
+    return params.steady + params.gust_amp * cos(params.gust_freq * t)
 
 
 def disturbance(

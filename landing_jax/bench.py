@@ -1,0 +1,664 @@
+"""Throughput benchmark (``landing-jax bench``): the engine against NumPy, SciPy and diffrax baselines.
+
+One closed loop, four ways, on the same machine: the paper's whole-flight scenario ``mission_w1_ss2`` of the
+built-in Fig. 8 study (RPC approach from Section 5.1's start, dwell trigger, RAC descent; wind condition 1,
+sea state 2; the scenario's own step ``dt`` (the default config's ``simulation.dt_s``, recorded as ``dt_s``), seed 0,
+samples 0..B-1, the same gains and physics for every implementation).
+
+* ``jax``: this engine's production path, as a sweep runs it: ``montecarlo.engine.executable`` (the AOT
+  ``.lower(...).compile()`` of ``compiled_batch``, ``jit(vmap(rollout_outcome))`` with the mission's static
+  horizon of 30 s; timed apart as ``compile_s``) and ``engine.run_batch`` (timed as ``run_s``: inputs placed,
+  the compiled call, outcomes fetched to NumPy), float32 and float64. Fixed horizon, no early exit: the horizon is
+  the array parameter ``params.mission.time_limit`` set to ``steps * dt`` (a multiple of the 100-step block
+  of ``rollout_outcome``), shorter than the approach (no sample starts its descent before ~17 s), so every
+  sample is still running at the limit and ``rollout_outcome`` integrates exactly ``steps`` steps for every
+  sample. Each record checks this (``full_horizon``: every sample ``no_touchdown`` with ``end_time`` at the
+  limit).
+* ``numpy``: ``benchmarks/numpy_loop.py``, the same loop vectorised over the batch (batch axis last), fixed
+  horizon, every step integrated for every sample; its noise is drawn with the engine's functions, one block
+  of steps at a time outside the timed region (``setup_s``).
+* ``scipy``: ``benchmarks/scipy_loop.py``, one trajectory at a time, one ``solve_ivp`` (RK45, first_step =
+  max_step = dt) per step with the noise held, float64, a few samples (``batch`` is 1, ``samples`` of them).
+* ``diffrax``: ``benchmarks/diffrax_loop.py``, the engine's ``vector_field`` in a ``diffrax.ODETerm`` with a
+  classical-RK4 ``AbstractERK``, ``ConstantStepSize``, the noise held per step from a precomputed table,
+  vmapped, float32, AOT compiled.
+
+Every measurement runs in a fresh subprocess, so its peak RSS (``ru_maxrss``) is its own. Rates:
+``traj_steps_per_s = samples * steps_taken / run_s`` (one step = one ``dt`` of one sample), and
+``missions_per_s = traj_steps_per_s / mission_steps``: whole missions of ``mission_steps = 30 s / dt`` steps (the
+scenario's 30 s time limit, every sample integrated to it, as ``rollout`` does). One engine record per run also
+flies the real mission (``rollout_outcome``, stopping when every sample of the batch has landed) and reports
+``mission_measured``. Series: ``batch`` (throughput against batch size), ``horizon`` (engine, float32, one
+batch, several horizons: time linear, memory flat) and ``baseline``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+SCENARIO = "mission_w1_ss2"
+BLOCK = 100  # rollout_outcome's block of steps
+SEED = 0
+RECORD_PREFIX = "BENCH_RECORD "
+
+
+class BenchError(RuntimeError):
+    """A measurement failed (its subprocess exited with an error or ran out of time)."""
+
+
+# ------------------------------------------------------------------------------------------------------
+# The plan.
+
+
+APPROACH_S = 12.0  # horizons stay below this: no sample of the scenario starts its descent before ~17 s
+
+
+def horizon_steps(batch: int, budget: float, max_steps: int, min_steps: int = BLOCK) -> int:
+    """Steps for a batch: about ``budget`` trajectory-steps, a multiple of ``BLOCK``, in [min, max]."""
+    steps = BLOCK * round(budget / batch / BLOCK)
+    return int(max(min_steps, min(max_steps, steps)))
+
+
+def scenario_timing() -> tuple[float, int]:
+    """The benchmark scenario's step ``dt`` (s) and its mission length in steps (its time limit / dt)."""
+    from landing_jax.montecarlo.study import load_study
+
+    sim = next(s for s in load_study(None).scenarios if s.name == SCENARIO).config["simulation"]
+    return float(sim["dt_s"]), int(math.ceil(sim["duration_s"] / sim["dt_s"] - 1e-9))
+
+
+def plan(quick: bool, dt: float | None = None, mission_steps: int | None = None) -> list[dict[str, Any]]:
+    """The measurements of a run, in order (``dt`` and ``mission_steps``: the scenario's, by default).
+
+    Horizons are multiples of ``BLOCK`` steps, at most ``APPROACH_S`` of flight (so every sample is still
+    in its approach at the time limit) and at most 400 (quick) or 2000 steps; each batch gets about 4e5
+    (quick) or 4e6 trajectory-steps. ``quick``: batches 64, 1024, 8192 of the engine, NumPy at 1024 and 8192,
+    diffrax at 1024.
+    """
+    if dt is None or mission_steps is None:
+        dt, mission_steps = scenario_timing()
+    cap = max(BLOCK, BLOCK * int(APPROACH_S / dt / BLOCK + 1e-9))
+    if quick:
+        batches, budget, max_steps, repeats = (64, 1024, 8192), 4e5, min(400, cap), 1
+        horizon_batch, horizons = 1024, (200, 400, 800)
+        numpy_batches, numpy_budget = (1024, 8192), 4e5
+        scipy_samples, scipy_steps = 2, 200
+        diffrax_batches = (1024,)
+    else:
+        batches, budget, max_steps, repeats = (64, 256, 1024, 4096, 16384, 65536), 4e6, min(2000, cap), 2
+        horizon_batch, horizons = 1024, (100, 200, 500, 1000, 2000, 3000)
+        numpy_batches, numpy_budget = (64, 256, 1024, 4096, 16384, 65536), 1e6
+        scipy_samples, scipy_steps = 3, 1000
+        diffrax_batches = (1024, 16384)
+    scipy_steps = min(scipy_steps, cap)
+    horizons = sorted({min(h, cap) for h in horizons} | {max_steps})
+    fitting = [b for b in batches if b * mission_steps <= (2e6 if quick else 8e6)]
+    mission_batch = max(b for b in fitting if b <= 1024) if fitting else None
+    specs = []
+    for dtype in ("float32", "float64"):
+        for b in batches:
+            steps = max_steps if dtype == "float32" and b == horizon_batch else horizon_steps(b, budget, max_steps)
+            specs.append(dict(impl="jax", dtype=dtype, batch=b, steps=steps, series="batch",
+                              repeats=repeats if b * steps <= 2e6 else 1,  # long runs: one timing is enough
+                              mission=(dtype == "float32" and b == mission_batch)))
+    for steps in horizons:
+        if steps != max_steps:
+            specs.append(dict(impl="jax", dtype="float32", batch=horizon_batch, steps=steps, series="horizon",
+                              repeats=repeats, mission=False))
+    for dtype in ("float32", "float64"):
+        for b in numpy_batches:
+            specs.append(dict(impl="numpy", dtype=dtype, batch=b, steps=horizon_steps(b, numpy_budget, max_steps),
+                              series="baseline", repeats=1))
+    specs.append(dict(impl="scipy", dtype="float64", batch=1, samples=scipy_samples, steps=scipy_steps,
+                      series="baseline", repeats=1))
+    for b in diffrax_batches:
+        steps = horizon_steps(b, budget, max_steps)
+        specs.append(dict(impl="diffrax", dtype="float32", batch=b, steps=steps, series="baseline",
+                          repeats=repeats if b * steps <= 2e6 else 1))
+    return specs
+
+
+# ------------------------------------------------------------------------------------------------------
+# One measurement (in the child process).
+
+
+def _repo_root() -> Path | None:
+    """The checkout that holds ``benchmarks/`` (the baselines), or None (a non-editable install)."""
+    root = Path(__file__).resolve().parents[1]
+    return root if (root / "benchmarks" / "numpy_loop.py").exists() else None
+
+
+def _model(dtype: str):
+    from landing_jax.montecarlo import engine
+    from landing_jax.montecarlo.study import load_study
+
+    study = load_study(None, [f'simulation.dtype="{dtype}"'])
+    scenario = next(s for s in study.scenarios if s.name == SCENARIO)
+    return engine.scenario_model(scenario, mode="mission")
+
+
+def _with_time_limit(params, seconds: float):
+    import jax.numpy as jnp
+
+    limit = jnp.asarray(seconds, params.quad.mass.dtype)
+    return params._replace(mission=params.mission._replace(time_limit=limit))
+
+
+_MEMORY: dict[str, Any] = {}
+
+
+def _start_run_memory() -> None:
+    """Note the peak RSS so far (imports, set-up, compilation), then reset the kernel's high-water mark
+    (``/proc/self/clear_refs``) so that the final ``ru_maxrss`` is the peak of the run alone."""
+    import resource
+
+    _MEMORY["before_run_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+        _MEMORY["reset"] = True
+    except OSError:  # not Linux, or not allowed: only the whole-process peak is reported
+        _MEMORY["reset"] = False
+    _MEMORY["at_run_start_mb"] = _current_rss_mb()
+
+
+def _current_rss_mb() -> float | None:
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return float(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):  # pragma: no cover
+        pass
+    return None
+
+
+def _timed(fn, repeats: int) -> tuple[Any, list[float]]:
+    import jax
+
+    _start_run_memory()
+    times, out = [], None
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn())
+        times.append(time.perf_counter() - t0)
+    return out, times
+
+
+def _measure_jax(spec: dict) -> dict:
+    """The engine's production path: ``engine.executable`` (AOT lower + compile of ``compiled_batch``, timed
+    apart) and ``engine.run_batch`` (the sweep's call: inputs placed, outputs fetched to NumPy)."""
+    import jax
+    import numpy as np
+
+    from landing_jax.closed_loop import LANDED, RUNNING
+    from landing_jax.montecarlo import engine
+
+    params, settings = _model(spec["dtype"])
+    dt, batch, steps = settings.dt, spec["batch"], spec["steps"]
+    fixed = _with_time_limit(params, steps * dt)
+    idx = np.arange(batch, dtype=np.int32)
+    _, compile_s = engine.executable(fixed, settings, engine.padded_size(batch))
+    _start_run_memory()
+    times, out = [], None
+    for _ in range(max(1, spec["repeats"])):
+        t0 = time.perf_counter()
+        out = engine.run_batch(fixed, settings, SEED, idx)
+        times.append(time.perf_counter() - t0)
+    status, end = np.asarray(out.status), np.asarray(out.end_time)
+    full = bool(np.all(status == RUNNING) and np.allclose(end, steps * dt, rtol=0, atol=0.25 * dt))
+    rec = dict(compile_s=compile_s, run_s=min(times), run_s_all=times, steps_taken=steps, full_horizon=full,
+               device_kind=jax.devices()[0].device_kind, platform=jax.default_backend(),
+               device_count=len(jax.local_devices()), mission_steps=settings.n_steps, dt_s=settings.dt)
+    if spec.get("mission"):  # the real mission: until every sample of the batch has landed (or 30 s)
+        real = _with_time_limit(params, settings.n_steps * dt)
+        t0 = time.perf_counter()
+        out = engine.run_batch(real, settings, SEED, idx)
+        run_s = time.perf_counter() - t0
+        end = np.asarray(out.end_time)
+        blocks = math.ceil(round(float(np.max(end)) / dt - 1e-6) / BLOCK)
+        rec["mission_measured"] = dict(
+            run_s=run_s, missions_per_s=batch / run_s, steps_per_sample=min(settings.n_steps, blocks * BLOCK),
+            landed=int(np.sum(np.asarray(out.status) == LANDED)), samples=batch,
+            median_touchdown_s=float(np.nanmedian(np.asarray(out.touchdown.time))),
+            note="rollout_outcome with the scenario's 30 s limit: the batch stops when every sample is done")
+    return rec
+
+
+def _measure_numpy(spec: dict) -> dict:
+    import numpy as np
+
+    from benchmarks import numpy_loop as nl
+    from landing_jax.closed_loop import RUNNING
+
+    params, settings = _model(spec["dtype"])
+    batch, steps = spec["batch"], spec["steps"]
+    block = int(max(1, min(BLOCK, 4_000_000 // (6 * batch))))  # noise drawn <= 4M numbers at a time
+    _start_run_memory()
+    t0 = time.perf_counter()
+    carry, timing = nl.simulate(params, settings, SEED, np.arange(batch), n_steps=steps, block=block)
+    wall = time.perf_counter() - t0
+    full = bool(np.all(carry.status == RUNNING))
+    run_s = timing["run_s"]
+    return dict(compile_s=0.0, run_s=run_s, run_s_all=[run_s], setup_s=wall - run_s, steps_taken=timing["steps"],
+                full_horizon=full, device_kind="cpu (numpy)", platform="numpy", mission_steps=settings.n_steps,
+                dt_s=settings.dt, noise_block=block, noise_s=timing["noise_s"],
+                noise_compile_s=timing["noise_compile_s"],
+                traj_steps_per_s_with_noise=batch * timing["steps"] / (run_s + timing["noise_s"]))
+
+
+def _measure_scipy(spec: dict) -> dict:
+    import numpy as np
+
+    from benchmarks import scipy_loop as sl
+    from landing_jax.closed_loop import RUNNING
+
+    params, settings = _model("float64")
+    _start_run_memory()
+    t0 = time.perf_counter()
+    carries, info = sl.simulate(params, settings, SEED, np.arange(spec["samples"]), n_steps=spec["steps"])
+    wall = time.perf_counter() - t0
+    full = all(bool(np.all(c.status == RUNNING)) for c in carries)
+    return dict(compile_s=0.0, run_s=info["run_s"], run_s_all=[info["run_s"]], setup_s=wall - info["run_s"],
+                steps_taken=spec["steps"], full_horizon=full, device_kind="cpu (numpy, scipy)", platform="scipy",
+                mission_steps=settings.n_steps, dt_s=settings.dt, internal_steps=info["internal_steps"],
+                nfev=info["nfev"],
+                method="solve_ivp RK45 per step, first_step = max_step = dt, rtol 1e-3, atol 1e-6")
+
+
+def _measure_diffrax(spec: dict) -> dict:
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from benchmarks import diffrax_loop as dl
+
+    params, settings = _model(spec["dtype"])
+    batch, steps = spec["batch"], spec["steps"]
+    seed = jnp.asarray(SEED, jnp.uint32)
+    idx = jnp.arange(batch, dtype=jnp.int32)
+    t0 = time.perf_counter()
+    table = jax.block_until_ready(
+        jax.jit(lambda p, s, i: dl.noise_table(p, settings, s, i, steps))(params, seed, idx))
+    setup_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    lowered = jax.jit(dl.batch_solver(settings, steps)).lower(params, seed, idx, table)
+    t1 = time.perf_counter()
+    compiled = lowered.compile()
+    t2 = time.perf_counter()
+    (_, num_steps), times = _timed(lambda: compiled(params, seed, idx, table), spec["repeats"])
+    num_steps = np.asarray(num_steps)
+    return dict(compile_s=t2 - t0, lower_s=t1 - t0, run_s=min(times), run_s_all=times, setup_s=setup_s,
+                steps_taken=int(np.max(num_steps)), full_horizon=bool(np.all(num_steps == steps)),
+                device_kind=jax.devices()[0].device_kind, platform=jax.default_backend(),
+                mission_steps=settings.n_steps, dt_s=settings.dt,
+                method="diffeqsolve, classical RK4 tableau, ConstantStepSize")
+
+
+def measure_here(spec: dict) -> dict:
+    """Run one measurement in this process and return its record (``measure`` runs it in a fresh one)."""
+    import resource
+
+    import numpy as np
+
+    if spec["impl"] != "jax":
+        root = _repo_root()
+        if root is None:
+            raise BenchError("the baselines live in benchmarks/ of a source checkout, which was not found")
+        if str(root) not in sys.path:
+            sys.path.insert(0, str(root))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    wall0 = time.perf_counter()
+    fn = {"jax": _measure_jax, "numpy": _measure_numpy, "scipy": _measure_scipy, "diffrax": _measure_diffrax}
+    rec = fn[spec["impl"]](spec)
+    samples = spec.get("samples", spec["batch"])
+    rate = samples * rec["steps_taken"] / rec["run_s"]
+    record = dict(impl=spec["impl"], dtype=spec["dtype"], batch=spec["batch"], samples=samples,
+                  steps=spec["steps"], horizon_s=spec["steps"] * rec["dt_s"], series=spec["series"],
+                  traj_steps_per_s=rate, missions_per_s=rate / rec["mission_steps"])
+    record.update(rec)
+    final = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    before = _MEMORY.get("before_run_mb", final)
+    run_peak = final if _MEMORY.get("reset") else None
+    start = _MEMORY.get("at_run_start_mb")
+    record.update(peak_rss_mb=max(before, final), run_peak_rss_mb=run_peak, rss_at_run_start_mb=start,
+                  run_rss_increase_mb=None if run_peak is None or start is None else run_peak - start,
+                  wall_s=time.perf_counter() - wall0, load_avg_1min=load, cpu=_cpu_name(), cpu_count=os.cpu_count(),
+                  numpy_version=np.__version__)
+    return record
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:  # pragma: no cover
+        pass
+    return platform.processor() or platform.machine()
+
+
+def measure(spec: dict, timeout: float = 1800.0) -> dict:
+    """Run one measurement in a fresh Python subprocess and return its record."""
+    env = dict(os.environ)
+    root = _repo_root()
+    if root is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(root)] + [p for p in [env.get("PYTHONPATH")] if p])
+    cmd = [sys.executable, "-m", "landing_jax.bench", "--child", json.dumps(spec)]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    except subprocess.TimeoutExpired as err:
+        raise BenchError(f"{_label(spec)}: no result within {timeout:.0f} s") from err
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(RECORD_PREFIX)]
+    if proc.returncode != 0 or not lines:
+        tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+        raise BenchError(f"{_label(spec)} failed (exit {proc.returncode}): {tail}")
+    return json.loads(lines[-1][len(RECORD_PREFIX):])
+
+
+def _label(spec: dict) -> str:
+    return f"{spec['impl']} {spec['dtype']} batch {spec['batch']} x {spec['steps']} steps"
+
+
+# ------------------------------------------------------------------------------------------------------
+# Analysis and outputs.
+
+
+def _slope(x, y) -> float | None:
+    """Least-squares slope of log y against log x (None with fewer than two distinct x)."""
+    import numpy as np
+
+    x, y = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
+    if len(set(x.tolist())) < 2:
+        return None
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def _linear_fit(x, y) -> dict | None:
+    """``y = intercept + slope x`` by least squares, with R^2 (None with fewer than two distinct x)."""
+    import numpy as np
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if len(set(x.tolist())) < 2:
+        return None
+    slope, intercept = np.polyfit(x, y, 1)
+    resid = y - (intercept + slope * x)
+    total = float(np.sum((y - y.mean()) ** 2))
+    return dict(slope_ms_per_step=1e3 * float(slope), intercept_s=float(intercept),
+                r2=1.0 - float(np.sum(resid**2)) / total if total > 0 else 1.0)
+
+
+def scaling(records: list[dict]) -> dict:
+    """Horizon and batch scaling of the engine, best rates of each implementation, and speed ratios."""
+    out: dict[str, Any] = {}
+    jax32 = [r for r in records if r["impl"] == "jax" and r["dtype"] == "float32"]
+    batches = {r["batch"] for r in records if r["series"] == "horizon"}
+    if batches:
+        b = batches.pop()
+        series = sorted((r for r in jax32 if r["batch"] == b), key=lambda r: r["steps"])
+        rss = [r["peak_rss_mb"] for r in series]
+        run_rss = [r.get("run_peak_rss_mb") for r in series]
+        run_rss = None if None in run_rss else run_rss
+        out["horizon"] = dict(
+            impl="jax", dtype="float32", batch=b, steps=[r["steps"] for r in series],
+            run_s=[r["run_s"] for r in series], peak_rss_mb=rss, run_peak_rss_mb=run_rss,
+            run_s_per_step_ms=[1e3 * r["run_s"] / r["steps"] for r in series],
+            loglog_slope_run_s=_slope([r["steps"] for r in series], [r["run_s"] for r in series]),
+            peak_rss_max_over_min=max(rss) / min(rss),
+            run_peak_rss_max_over_min=max(run_rss) / min(run_rss) if run_rss else None,
+            run_rss_increase_mb=[r.get("run_rss_increase_mb") for r in series],
+            linear_fit=_linear_fit([r["steps"] for r in series], [r["run_s"] for r in series]))
+    out["batch"] = {}
+    for dtype in ("float32", "float64"):
+        rows = sorted((r for r in records if r["impl"] == "jax" and r["dtype"] == dtype and r["series"] == "batch"),
+                      key=lambda r: r["batch"])
+        if not rows:
+            continue
+        per_step = [r["run_s"] / r["steps"] for r in rows]
+        big = [(r["batch"], p) for r, p in zip(rows, per_step) if r["batch"] >= 1024]
+        out["batch"][dtype] = dict(
+            batch=[r["batch"] for r in rows], run_s_per_step_ms=[1e3 * p for p in per_step],
+            loglog_slope_all=_slope([r["batch"] for r in rows], per_step),
+            loglog_slope_batch_ge_1024=_slope([b for b, _ in big], [p for _, p in big]) if len(big) > 1 else None)
+    best = {}
+    for r in records:
+        key = f"{r['impl']}_{r['dtype']}"
+        if key not in best or r["traj_steps_per_s"] > best[key]["traj_steps_per_s"]:
+            best[key] = dict(batch=r["batch"], traj_steps_per_s=r["traj_steps_per_s"],
+                             missions_per_s=r["missions_per_s"])
+    out["best"] = best
+    ratios = {}
+    for dtype in ("float32", "float64"):
+        j = best.get(f"jax_{dtype}")
+        for other in ("numpy", "scipy", "diffrax"):
+            o = best.get(f"{other}_{dtype}") or (best.get(f"{other}_float64") if other == "scipy" else None)
+            if j and o:
+                ratios[f"jax_{dtype}_over_{other}_best"] = j["traj_steps_per_s"] / o["traj_steps_per_s"]
+    for r in records:
+        if r["impl"] == "diffrax":
+            j = next((x for x in jax32 if x["batch"] == r["batch"] and x["series"] == "batch"), None)
+            if j:
+                ratios[f"jax_float32_over_diffrax_batch_{r['batch']}"] = j["traj_steps_per_s"] / r["traj_steps_per_s"]
+    out["ratios"] = ratios
+    mission = [r for r in records if r.get("mission_measured")]
+    if mission:
+        out["mission_measured"] = dict(batch=mission[0]["batch"], **mission[0]["mission_measured"])
+    return out
+
+
+def format_table(records: list[dict]) -> str:
+    """A plain-text table of the records."""
+    head = (f"{'impl':8s} {'dtype':8s} {'batch':>6s} {'samples':>7s} {'steps':>6s} {'traj-steps/s':>13s} "
+            f"{'missions/s':>11s} {'compile s':>9s} {'run s':>8s} {'peak RSS MB':>11s} {'run RSS MB':>10s} "
+            f"{'series':8s} full")
+    lines = [head, "-" * len(head)]
+    for r in records:
+        lines.append(f"{r['impl']:8s} {r['dtype']:8s} {r['batch']:6d} {r['samples']:7d} {r['steps']:6d} "
+                     f"{r['traj_steps_per_s']:13.4g} {r['missions_per_s']:11.4g} {r['compile_s']:9.2f} "
+                     f"{r['run_s']:8.3f} {r['peak_rss_mb']:11.0f} {_mb(r.get('run_peak_rss_mb')):>10s} "
+                     f"{r['series']:8s} "
+                     f"{'yes' if r['full_horizon'] else 'NO'}")
+    return "\n".join(lines)
+
+
+def _mb(x) -> str:
+    return "n/a" if x is None else f"{x:.0f}"
+
+
+def format_scaling(s: dict) -> str:
+    lines = []
+    h = s.get("horizon")
+    if h:
+        lines.append(f"horizon (engine float32, batch {h['batch']}): steps {h['steps']} -> run s "
+                     f"{[round(x, 3) for x in h['run_s']]}, log-log slope {_fmt(h['loglog_slope_run_s'])} "
+                     f"(1 = linear); peak RSS MB {[round(x) for x in h['peak_rss_mb']]} "
+                     f"(max/min {h['peak_rss_max_over_min']:.3f})"
+                     + (f", peak RSS of the run alone MB {[round(x) for x in h['run_peak_rss_mb']]} "
+                        f"(max/min {h['run_peak_rss_max_over_min']:.3f})" if h["run_peak_rss_mb"] else "")
+                     + (f", RSS growth during the run MB {[round(x, 1) for x in h['run_rss_increase_mb']]}"
+                        if None not in h["run_rss_increase_mb"] else ""))
+        fit = h["linear_fit"]
+        if fit:
+            lines.append(f"  linear fit: run_s = {fit['intercept_s']:.3f} s + {fit['slope_ms_per_step']:.3f} ms "
+                         f"x steps (R^2 {fit['r2']:.4f})")
+    for dtype, b in s.get("batch", {}).items():
+        lines.append(f"batch (engine {dtype}): run time per step ms {[round(x, 3) for x in b['run_s_per_step_ms']]} "
+                     f"at batches {b['batch']}: log-log slope {_fmt(b['loglog_slope_all'])} overall, "
+                     f"{_fmt(b['loglog_slope_batch_ge_1024'])} for batch >= 1024 (1 = linear)")
+    for key, v in s.get("best", {}).items():
+        lines.append(f"best {key}: {v['traj_steps_per_s']:.4g} traj-steps/s at batch {v['batch']} "
+                     f"({v['missions_per_s']:.3g} missions/s)")
+    for key, v in s.get("ratios", {}).items():
+        lines.append(f"{key}: {v:.3g}x")
+    m = s.get("mission_measured")
+    if m:
+        lines.append(f"real mission (engine float32, batch {m['batch']}): {m['run_s']:.2f} s, "
+                     f"{m['missions_per_s']:.3g} missions/s, {m['steps_per_sample']} steps per sample, "
+                     f"{m['landed']}/{m['samples']} landed")
+    return "\n".join(lines)
+
+
+def _fmt(x) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def plot(records: list[dict], summary: dict, out_dir: Path) -> list[Path]:
+    """``bench_throughput.png`` (log-log throughput against batch) and ``bench_scaling.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    styles = {("jax", "float32"): ("C0", "o", "-"), ("jax", "float64"): ("C1", "s", "-"),
+              ("numpy", "float32"): ("C2", "^", ":"), ("numpy", "float64"): ("C3", "v", ":"),
+              ("diffrax", "float32"): ("C4", "D", "none"), ("scipy", "float64"): ("C5", "*", "none")}
+    for (impl, dtype), (color, marker, line) in styles.items():
+        rows = sorted((r for r in records if r["impl"] == impl and r["dtype"] == dtype and r["series"] != "horizon"),
+                      key=lambda r: r["batch"])
+        if not rows:
+            continue
+        x, y = [r["batch"] for r in rows], [r["traj_steps_per_s"] for r in rows]
+        label = {"jax": "engine (jit+vmap)", "numpy": "NumPy, vectorised", "diffrax": "diffrax RK4, vmap",
+                 "scipy": "SciPy solve_ivp, one at a time"}[impl] + f", {dtype}"
+        ax.plot(x, y, color=color, marker=marker, linestyle=line, label=label)
+        if impl in ("numpy", "scipy"):
+            ax.axhline(max(y), color=color, linestyle="--", linewidth=0.8, alpha=0.7)
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("batch size (samples integrated together)")
+    ax.set_ylabel("trajectory-steps per second (one RK4 step of one sample)")
+    dt = records[0]["dt_s"] if records else float("nan")
+    ax.set_title(f"Closed-loop throughput, {SCENARIO}, dt = {1e3 * dt:g} ms\n(dashed: best of each baseline)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    paths = [out_dir / "bench_throughput.png"]
+    fig.savefig(paths[0], dpi=120)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    h = summary.get("horizon")
+    if h:
+        ax = axes[0]
+        ax.plot(h["steps"], h["run_s"], "o-", color="C0", label="run time")
+        ax.legend(fontsize=8, loc="upper left")
+        ax.set_xlabel(f"horizon (steps of {1e3 * records[0]['dt_s']:g} ms), batch {h['batch']}, float32")
+        ax.set_ylabel("run time, s")
+        ax2 = ax.twinx()
+        ax2.plot(h["steps"], h["peak_rss_mb"], "s--", color="C3", label="peak RSS, process")
+        if h["run_peak_rss_mb"]:
+            ax2.plot(h["steps"], h["run_peak_rss_mb"], "^:", color="C1", label="peak RSS during the run")
+        ax2.legend(fontsize=8, loc="lower right")
+        if None not in h["run_rss_increase_mb"]:
+            ax.text(0.02, 0.80, "RSS growth during the run: "
+                    + ", ".join(f"{x:.1f}" for x in h["run_rss_increase_mb"]) + " MB", transform=ax.transAxes,
+                    fontsize=8)
+        ax2.set_ylabel("peak RSS, MB")
+        ax2.set_ylim(0, 1.3 * max(h["peak_rss_mb"]))
+        ax.set_ylim(0, 1.1 * max(h["run_s"]))
+        ax.set_xlim(0, 1.05 * max(h["steps"]))
+        ax.set_title(f"engine: time ~ horizon^{_fmt(h['loglog_slope_run_s'])}, "
+                     f"memory max/min {h['peak_rss_max_over_min']:.2f}")
+        ax.grid(True, alpha=0.3)
+    ax = axes[1]
+    for dtype, color in (("float32", "C0"), ("float64", "C1")):
+        b = summary.get("batch", {}).get(dtype)
+        if b:
+            ax.loglog(b["batch"], b["run_s_per_step_ms"], "o-", color=color,
+                      label=f"engine {dtype} (slope >= 1024: {_fmt(b['loglog_slope_batch_ge_1024'])})")
+    if summary.get("batch"):
+        b = next(iter(summary["batch"].values()))
+        ref = [b["run_s_per_step_ms"][-1] * x / b["batch"][-1] for x in b["batch"]]
+        ax.loglog(b["batch"], ref, "k:", label="linear in batch")
+    ax.set_xlabel("batch size")
+    ax.set_ylabel("run time per step, ms")
+    ax.set_title("engine: cost against batch size")
+    ax.grid(True, which="both", alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    for a in axes:
+        if not a.has_data():
+            a.text(0.5, 0.5, "no engine series in this run", ha="center", va="center", transform=a.transAxes)
+    fig.tight_layout()
+    paths.append(out_dir / "bench_scaling.png")
+    fig.savefig(paths[1], dpi=120)
+    plt.close(fig)
+    return paths
+
+
+def write_outputs(records: list[dict], out_dir: Path, meta: dict | None = None) -> dict:
+    """``bench.json`` (the records), ``bench_summary.json`` (scaling, best rates, ratios) and the figures."""
+    from landing_jax.provenance import atomic_write_json
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = scaling(records)
+    summary["meta"] = meta or {}
+    atomic_write_json(out_dir / "bench.json", records)
+    paths = plot(records, summary, out_dir)
+    summary["figures"] = [p.name for p in paths]
+    atomic_write_json(out_dir / "bench_summary.json", summary)
+    return summary
+
+
+def run_bench(quick: bool, out_dir: str | Path, echo=print, specs: list[dict] | None = None) -> list[dict]:
+    """Run the benchmark (every measurement in a fresh subprocess), write the outputs, print the table.
+
+    ``specs`` overrides ``plan(quick)`` (tests use a tiny one). Baselines are skipped, with a note, when
+    ``benchmarks/`` is not available (a non-editable install).
+    """
+    import platform as _platform
+
+    out_dir = Path(out_dir)
+    specs = plan(quick) if specs is None else specs
+    skipped = []
+    if _repo_root() is None:
+        skipped = [s for s in specs if s["impl"] != "jax"]
+        specs = [s for s in specs if s["impl"] == "jax"]
+        echo("note: benchmarks/ not found; running the engine only")
+    t_start = time.perf_counter()
+    records = []
+    for k, spec in enumerate(specs, 1):
+        rec = measure(spec, timeout=600 if quick else 3600)
+        records.append(rec)
+        echo(f"[{k}/{len(specs)}] {_label(spec)}: {rec['traj_steps_per_s']:.4g} traj-steps/s, compile "
+             f"{rec['compile_s']:.1f} s, run {rec['run_s']:.2f} s, peak RSS {rec['peak_rss_mb']:.0f} MB "
+             f"(wall {time.perf_counter() - t_start:.0f} s)")
+    meta = dict(quick=quick, scenario=SCENARIO, seed=SEED, dt_s=records[0]["dt_s"] if records else None,
+                wall_s=time.perf_counter() - t_start,
+                python=_platform.python_version(), cpu=_cpu_name(), cpu_count=os.cpu_count(),
+                skipped=[_label(s) for s in skipped])
+    try:
+        import jax
+
+        meta["jax_version"] = jax.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    summary = write_outputs(records, out_dir, meta)
+    echo(format_table(records))
+    echo(format_scaling(summary))
+    echo(f"wrote {out_dir}/bench.json, {out_dir}/bench_summary.json and {', '.join(summary['figures'])} "
+         f"(wall {meta['wall_s']:.0f} s)")
+    return records
+
+
+def _child_main(argv: list[str]) -> None:
+    spec = json.loads(argv[argv.index("--child") + 1])
+    record = measure_here(spec)
+    print(RECORD_PREFIX + json.dumps(record), flush=True)
+
+
+if __name__ == "__main__":
+    if "--child" in sys.argv:
+        _child_main(sys.argv)
+    else:  # pragma: no cover
+        run_bench("--quick" in sys.argv, Path(sys.argv[sys.argv.index("--out") + 1]) if "--out" in sys.argv
+                  else Path("results/bench"))

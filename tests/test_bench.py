@@ -1,0 +1,72 @@
+"""``landing-jax bench``: the NumPy baseline agrees with the engine, and the harness writes its records."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import load
+
+from landing_jax import bench
+from landing_jax.closed_loop import LANDED, build, rollout_outcome
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the checkout, for benchmarks/
+from benchmarks import numpy_loop as nl  # noqa: E402
+
+
+def test_numpy_loop_matches_the_engine_on_a_hover_descent():
+    """Two samples of the default 1-s hover descent in float64: touchdown x, y and time agree within 1e-9."""
+    import jax
+
+    params, settings = build(load('simulation.dtype="float64"', "simulation.duration_s=1.0"))
+    outcome = jax.device_get(jax.vmap(lambda i: rollout_outcome(params, settings, 0, i))(np.arange(2)))
+    carry, timing = nl.simulate(params, settings, 0, [0, 1])
+    assert timing["steps"] == settings.n_steps
+    assert np.all(carry.status == LANDED) and np.all(np.asarray(outcome.status) == LANDED)
+    td = outcome.touchdown
+    expected = np.stack([td.rel_position[:, 0], td.rel_position[:, 1], td.time], axis=1)
+    np.testing.assert_allclose(nl.landing_points(carry), expected, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(carry.y, nl.flatten_state(outcome.final), rtol=1e-9, atol=1e-9)
+
+
+RECORD_KEYS = {"impl", "dtype", "batch", "steps", "traj_steps_per_s", "missions_per_s", "compile_s", "run_s",
+               "peak_rss_mb", "device_kind", "series", "full_horizon", "samples"}
+
+
+def test_bench_harness_measures_in_a_subprocess_and_writes_its_outputs(tmp_path):
+    specs = [dict(impl="numpy", dtype="float32", batch=32, steps=20, series="baseline", repeats=1)]
+    lines = []
+    records = bench.run_bench(True, tmp_path, echo=lines.append, specs=specs)
+    assert len(records) == 1 and RECORD_KEYS <= set(records[0])
+    rec = records[0]
+    assert rec["impl"] == "numpy" and rec["batch"] == 32 and rec["steps"] == 20 and rec["full_horizon"]
+    assert rec["traj_steps_per_s"] == pytest.approx(32 * 20 / rec["run_s"])
+    assert rec["missions_per_s"] == pytest.approx(rec["traj_steps_per_s"] / rec["mission_steps"])
+    assert rec["mission_steps"] == bench.scenario_timing()[1]
+    assert rec["peak_rss_mb"] > 50
+    assert json.loads((tmp_path / "bench.json").read_text()) == records
+    summary = json.loads((tmp_path / "bench_summary.json").read_text())
+    assert summary["best"]["numpy_float32"]["batch"] == 32
+    for name in ("bench_throughput.png", "bench_scaling.png"):
+        assert (tmp_path / name).stat().st_size > 5_000
+    assert any("traj-steps/s" in line for line in lines)
+
+
+def test_bench_plan_and_scaling_analysis():
+    quick = bench.plan(quick=True)
+    assert {s["impl"] for s in quick} == {"jax", "numpy", "scipy", "diffrax"}
+    assert {s["batch"] for s in quick if s["impl"] == "jax" and s["series"] == "batch"} == {64, 1024, 8192}
+    assert all(s["steps"] % bench.BLOCK == 0 and s["steps"] <= 1600 for s in quick if s["impl"] == "jax")
+    full = bench.plan(quick=False)
+    assert {s["batch"] for s in full if s["impl"] == "jax"} >= {64, 65536}
+    # A synthetic horizon series: time linear in the horizon, flat memory.
+    recs = [dict(impl="jax", dtype="float32", batch=1024, steps=n, run_s=0.01 * n, peak_rss_mb=600.0,
+                 run_peak_rss_mb=590.0, run_rss_increase_mb=3.0, series="horizon" if n != 400 else "batch",
+                 traj_steps_per_s=1024 / 0.01, missions_per_s=1.0) for n in (200, 400, 800)]
+    s = bench.scaling(recs)
+    assert s["horizon"]["loglog_slope_run_s"] == pytest.approx(1.0)
+    assert s["horizon"]["peak_rss_max_over_min"] == pytest.approx(1.0)
+    assert s["horizon"]["linear_fit"]["r2"] == pytest.approx(1.0)
