@@ -59,14 +59,18 @@ def fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
-def _config(config: Path | None, overrides: list[str] | None, seed: int | None, x64: bool):
-    extra = list(overrides or [])
+def _extra(set_: list[str] | None, seed: int | None, x64: bool) -> list[str]:
+    extra = list(set_ or [])
     if seed is not None:
         extra.append(f"simulation.seed={seed}")
     if x64:
         extra.append('simulation.dtype="float64"')
+    return extra
+
+
+def _config(config: Path | None, overrides: list[str] | None, seed: int | None, x64: bool):
     try:
-        return load_config(config, extra)
+        return load_config(config, _extra(overrides, seed, x64))
     except ConfigError as err:
         fail(str(err))
 
@@ -151,11 +155,7 @@ def sweep(
             fail(f"--distributed: cannot initialise jax.distributed: {str(err).splitlines()[0]}")
     from landing_jax.montecarlo.study import load_study
 
-    extra = list(set_ or [])
-    if seed is not None:
-        extra.append(f"simulation.seed={seed}")
-    if x64:
-        extra.append('simulation.dtype="float64"')
+    extra = _extra(set_, seed, x64)
     for name, value in (("--samples", samples), ("--chunk-size", chunk_size)):
         if value is not None and value < 1:
             fail(f"{name} must be at least 1; got {value}")
@@ -252,15 +252,6 @@ def _scenario(config: Path | None, scenario: str | None, overrides: list[str], d
     if wanted not in names:
         fail(f"unknown scenario '{wanted}'; the study has: {', '.join(names)}")
     return study.scenarios[names.index(wanted)]
-
-
-def _extra(set_: list[str] | None, seed: int | None, x64: bool) -> list[str]:
-    extra = list(set_ or [])
-    if seed is not None:
-        extra.append(f"simulation.seed={seed}")
-    if x64:
-        extra.append('simulation.dtype="float64"')
-    return extra
 
 
 ParamsOpt = Annotated[str | None, typer.Option("--params", help="Comma-separated paper names or config keys.")]
