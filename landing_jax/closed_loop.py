@@ -20,7 +20,7 @@ from jax import Array
 from landing_jax import config as cfg
 from landing_jax.control.common import SaturationBounds, safe_norm
 from landing_jax.control.rac import RACGains, RACState, rac_law
-from landing_jax.control.rpc import ControlOutput, RPCGains, RPCState, rpc_law
+from landing_jax.control.rpc import RPCGains, RPCState, rpc_law
 from landing_jax.integrate import rk4_step
 from landing_jax.physics import wind
 from landing_jax.physics.quadrotor import QuadParams, QuadState, quad_derivative
@@ -363,7 +363,6 @@ def vector_field(settings: Settings):
             out = jax.tree_util.tree_map(lambda r, p: jnp.where(descending, r, p), out_r, out_p)
             rpc_dot = _scale(rpc_dot, jnp.where(descending, 0.0, 1.0).astype(t.dtype))
             rac_dot = _scale(rac_dot, jnp.where(descending, 1.0, 0.0).astype(t.dtype))
-        out: ControlOutput
         dy = LoopState(
             quad=quad_derivative(y.quad, params.quad, out.thrust, out.torque, force_dist, torque_dist),
             vessel=vessel_derivative(t, y.vessel, params.vessel, wave_phase),

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from landing_jax.closed_loop import LANDED, Outcome, Params, Settings, rollout, rollout_checkpointed
-from landing_jax.config import ConfigError, get
+from landing_jax.config import ConfigError
 from landing_jax.control.rac import RACGains
 from landing_jax.control.rpc import RPCGains
 
@@ -205,11 +205,6 @@ def relative_errors(grad: np.ndarray, fd: np.ndarray, values: np.ndarray) -> np.
     scaled_fd = np.abs(p * fd)
     floor = max(SIGNIFICANCE_FLOOR * float(np.max(scaled_fd)), 1e-300)
     return np.abs(p * (grad - fd)) / np.maximum(scaled_fd, floor)
-
-
-def default_value(config: dict, key: str) -> float:
-    """A key's value in a config (``wind.sigma`` and scalars)."""
-    return float(get(config, key))
 
 
 CHECK_TOLERANCE = {"float64": 1e-4, "float32": 5e-2}

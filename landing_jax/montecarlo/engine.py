@@ -113,8 +113,7 @@ def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, flo
     if key in _EXECUTABLES:
         return _EXECUTABLES[key], 0.0
     t0 = time.perf_counter()
-    mesh = Mesh(np.array(devices), ("samples",))
-    replicated, split = NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec("samples"))
+    replicated, split = sample_shardings(batch)
     abstract = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=replicated), params)
     fn = jax.jit(compiled_batch(settings), out_shardings=split)
     compiled = fn.lower(abstract, jax.ShapeDtypeStruct((), jnp.uint32, sharding=replicated),
@@ -129,6 +128,12 @@ def sample_devices(batch: int | None = None) -> list:
     if batch is not None and batch % (LANE_PAD * len(devices)):
         return devices[:1]
     return devices
+
+
+def sample_shardings(batch: int) -> tuple[NamedSharding, NamedSharding]:
+    """(replicated, split along the sample axis) shardings over ``sample_devices(batch)``."""
+    mesh = Mesh(np.array(sample_devices(batch)), ("samples",))
+    return NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec("samples"))
 
 
 def padded_size(n: int) -> int:
@@ -155,8 +160,7 @@ def run_batch(params: Params, settings: Settings, seed: int, indices: np.ndarray
     """
     idx = padded(np.asarray(indices, np.int32), size)
     fn, _ = executable(params, settings, len(idx))
-    mesh = Mesh(np.array(sample_devices(len(idx))), ("samples",))
-    out = fn(params, jnp.asarray(seed, jnp.uint32), jax.device_put(idx, NamedSharding(mesh, PartitionSpec("samples"))))
+    out = fn(params, jnp.asarray(seed, jnp.uint32), jax.device_put(idx, sample_shardings(len(idx))[1]))
     n = len(indices)
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], jax.device_get(out))
 

@@ -122,7 +122,7 @@ def load_study(
         if not isinstance(scen_over, dict):
             raise cfg.ConfigError(f"study scenario '{name}': 'overrides' must be a table of dotted keys")
         config = copy.deepcopy(base)
-        flat_over = _flat_overrides(scen_over)
+        flat_over = cfg._flatten(scen_over)
         for key in flat_over:
             if key.startswith("sweep.") or key == "simulation.seed":
                 raise cfg.ConfigError(f"study scenario '{name}': key '{key}' applies to the whole study; "
@@ -141,13 +141,3 @@ def load_study(
     return Study(base=study_base, scenarios=tuple(scenarios),
                  samples=first["sweep"]["samples"], chunk_size=first["sweep"]["chunk_size"],
                  seed=first["simulation"]["seed"])
-
-
-def _flat_overrides(tree: dict, prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flat_overrides(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
