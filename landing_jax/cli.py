@@ -260,6 +260,9 @@ def envelope(
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
     allow_unstable: UnstableOpt = False,
+    ray: Annotated[str | None, typer.Option(
+        "--ray", help="Run the cells' chunks as Ray tasks on the cluster at this address ('local': start one "
+                      "here); the results are written here (the [ray] extra).")] = None,
 ) -> None:
     """Safe-landing envelope: p_safe over a grid of array-parameter keys (envelope.csv, envelope.json, maps)."""
     from landing_jax.montecarlo import envelope as env
@@ -298,7 +301,8 @@ def envelope(
         return
     try:
         result = env.run_envelope(study, axes, out, level=level, resume=resume, progress=not no_progress,
-                                  plots=not no_plots)
+                                  plots=not no_plots, ray=ray is not None,
+                                  ray_address=None if ray in (None, "", "local") else ray)
     except SweepError as err:
         fail(str(err))
     except KeyboardInterrupt:

@@ -287,3 +287,19 @@ def test_batch_level_controller_choice_is_invisible_bitwise():
     assert np.array_equal(reference.descent_time, batch.descent_time)
     np.testing.assert_allclose(reference.touchdown.rel_position, batch.touchdown.rel_position, rtol=0, atol=1e-6)
     np.testing.assert_allclose(reference.touchdown.time, batch.touchdown.time, rtol=0, atol=1e-6)
+
+
+def test_deck_frame_is_the_transpose_of_the_engine_rotation():
+    """``engine.deck_frame`` (NumPy, float64) equals ``R_t(eta)^T xi`` built from the JAX rotation of eq. (1)
+    to float64 round-off, on random attitudes up to +-0.5 rad and positions up to 2 m; a rotation keeps length."""
+    from landing_jax.physics.rotations import as_arrays, rotation
+
+    rng = np.random.default_rng(7)
+    euler = rng.uniform(-0.5, 0.5, (200, 3))
+    xi = rng.uniform(-2.0, 2.0, (200, 3))
+    rot = np.asarray(as_arrays(jax.vmap(rotation)(jnp.asarray(euler, jnp.float64))))  # (n, 3, 3)
+    expected = np.einsum("nji,nj->ni", rot, xi)
+    got = engine.deck_frame(xi, euler)
+    assert np.max(np.abs(got - expected)) < 1e-14
+    assert np.allclose(np.linalg.norm(got, axis=-1), np.linalg.norm(xi, axis=-1), rtol=0, atol=1e-14)
+    assert not np.allclose(got, xi, atol=1e-3)  # the rotation does something at these angles

@@ -66,3 +66,29 @@ def test_unreachable_ray_address_is_a_one_line_error(study_path, tmp_path):
     assert result.exit_code == 2, result.output
     assert result.output.startswith("error: --ray: cannot reach a Ray cluster at '127.0.0.1:1'")
     assert len(result.output.strip().splitlines()) == 1
+
+
+def test_ray_envelope_equals_the_local_envelope(tmp_path):
+    """``envelope --ray local`` runs the cells' chunks as Ray tasks and writes the same envelope.csv, byte for
+    byte, as the local envelope (two 1-s hover cells of 16 samples, one chunk each)."""
+    base = tmp_path / "base.toml"
+    base.write_text("[simulation]\nduration_s = 1.0\n\n[sweep]\nsamples = 16\nchunk_size = 16\n")
+    args = ["envelope", str(base), "--axis", "vessel.sea_state=2,6", "--no-plots", "--no-progress"]
+    runner = CliRunner()
+    local = runner.invoke(app, [*args, "--out", str(tmp_path / "local")])
+    assert local.exit_code == 0, local.output
+    remote = runner.invoke(app, [*args, "--out", str(tmp_path / "ray"), "--ray", "local"])
+    assert remote.exit_code == 0, remote.output
+    csv_local = (tmp_path / "local" / "envelope.csv").read_bytes()
+    assert (tmp_path / "ray" / "envelope.csv").read_bytes() == csv_local
+    assert len(csv_local.decode().strip().splitlines()) == 3  # header + 2 cells
+
+
+def test_unreachable_ray_address_for_an_envelope_is_a_one_line_error(tmp_path):
+    result = CliRunner().invoke(app, ["envelope", "--axis", "vessel.sea_state=2,6", "--samples", "8",
+                                      "--ray", "127.0.0.1:1", "--out", str(tmp_path / "x"), "--no-plots",
+                                      "--no-progress"])
+    assert result.exit_code == 2, result.output
+    assert result.output.startswith("error: --ray: cannot reach a Ray cluster at '127.0.0.1:1'")
+    assert len(result.output.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()  # nothing written before the cluster is reached

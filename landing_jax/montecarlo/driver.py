@@ -406,10 +406,13 @@ class _StopRequest:
         self._previous.clear()
 
 
-def _progress(total: int, initial: int, enabled: bool):
+def _progress(total: int, initial: int, enabled: bool | str):
+    """The progress bar over every sample of the study; ``enabled``: False (none), True (labelled
+    "sweep") or the label (``envelope`` passes its own)."""
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, unit="sample", desc="sweep", file=sys.stderr,
+    label = enabled if isinstance(enabled, str) else "sweep"
+    return tqdm(total=total, initial=initial, unit="sample", desc=label, file=sys.stderr,
                 disable=not enabled, dynamic_ncols=True, smoothing=0.1)
 
 
@@ -518,11 +521,12 @@ def dry_run(study: Study, out_dir: str | Path, resume: bool = False) -> dict[str
     }
 
 
-def run_sweep(study: Study, out_dir: str | Path, resume: bool = False, progress: bool = True,
+def run_sweep(study: Study, out_dir: str | Path, resume: bool = False, progress: bool | str = True,
               plots: bool = True, csv: bool | None = None, ray: bool = False,
               ray_address: str | None = None) -> dict[str, Any]:
     """Run (or continue) every chunk of ``study`` into ``out_dir`` and write the results.
 
+    ``progress``: show a progress bar (a string: the bar's label, default "sweep").
     ``csv``: write ``landings.csv`` (default: when the sweep has at most ``CSV_MAX_ROWS`` rows).
     ``ray``: run the chunks as tasks on a Ray cluster at ``ray_address`` (None: a local one), written here.
     Returns the summary written to ``summary.json``. Raises ``SweepError`` for a directory that holds
@@ -572,7 +576,7 @@ def _chunks_on_disk(out: Path, chunks: ChunkPlan) -> tuple[set[tuple[str, int]],
     return saved, damaged
 
 
-def _run_chunks(study: Study, out: Path, todo: list[dict[str, Any]], done_samples: int, progress: bool,
+def _run_chunks(study: Study, out: Path, todo: list[dict[str, Any]], done_samples: int, progress: bool | str,
                 executor=None) -> dict[str, Any]:
     """Run the chunks ``todo`` and write each as it finishes; returns the compile, run and write seconds.
 
@@ -616,7 +620,7 @@ def _run_chunks(study: Study, out: Path, todo: list[dict[str, Any]], done_sample
     return timing
 
 
-def _run_remote(study: Study, out: Path, todo, done_samples: int, progress: bool, executor) -> dict[str, Any]:
+def _run_remote(study: Study, out: Path, todo, done_samples: int, progress: bool | str, executor) -> dict[str, Any]:
     timing = {"compile_s": 0.0, "run_s": 0.0, "write_s": 0.0, "executables": 0}
     total = study.samples * len(study.scenarios)
     t_all = time.perf_counter()
@@ -632,7 +636,7 @@ def _run_remote(study: Study, out: Path, todo, done_samples: int, progress: bool
     return timing
 
 
-def _run_locked(study: Study, out: Path, progress: bool, plots: bool, csv: bool | None = None,
+def _run_locked(study: Study, out: Path, progress: bool | str, plots: bool, csv: bool | None = None,
                 executor=None) -> dict[str, Any]:
     t_start = time.perf_counter()
     _remove_stale_temporaries(out)

@@ -35,7 +35,6 @@ from landing_jax.closed_loop import (
     rollout_batch,
 )
 from landing_jax.montecarlo.study import Scenario
-from landing_jax.physics.rotations import as_arrays, rotation
 
 LANE_PAD = 32
 
@@ -189,6 +188,29 @@ def run_batch(params: Params, settings: Settings, seed: int, indices: np.ndarray
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], jax.device_get(out))
 
 
+def deck_frame(position: np.ndarray, vessel_euler: np.ndarray) -> np.ndarray:
+    """(N, 3) m: ``R_t2(eta_2)^T xi``, the relative position ``xi`` (N, 3) m (inertial axes, deck point
+    origin) in the deck's axes, for vessel Euler angles ``eta_2`` (N, 3) rad; ``R_t`` of eq. (1).
+
+    NumPy in float64 (the landings table's post-processing, like ``analysis.criteria``): one vectorised
+    pass per chunk, where the same rotation through ``physics.rotations.rotation`` ran as op-by-op JAX
+    dispatches (~30 ms per chunk, more than a short chunk's compiled run). The two agree to round-off
+    (``tests/test_montecarlo.py``); a float32 sweep's ``x_deck`` / ``y_deck`` are this rounded to float32.
+    """
+    xi = np.asarray(position, np.float64)
+    e = np.asarray(vessel_euler, np.float64)
+    sphi, cphi = np.sin(e[:, 0]), np.cos(e[:, 0])
+    sth, cth = np.sin(e[:, 1]), np.cos(e[:, 1])
+    spsi, cpsi = np.sin(e[:, 2]), np.cos(e[:, 2])
+    # Columns of R_t (eq. 1) are the deck axes in inertial coordinates; R^T xi projects xi on each.
+    x = cth * cpsi * xi[:, 0] + cth * spsi * xi[:, 1] - sth * xi[:, 2]
+    y = ((sth * cpsi * sphi - spsi * cphi) * xi[:, 0] + (sth * spsi * sphi + cpsi * cphi) * xi[:, 1]
+         + cth * sphi * xi[:, 2])
+    z = ((sth * cpsi * cphi + spsi * sphi) * xi[:, 0] + (sth * spsi * cphi - cpsi * sphi) * xi[:, 1]
+         + cth * cphi * xi[:, 2])
+    return np.stack([x, y, z], axis=-1)
+
+
 def outcome_columns(outcome: Outcome, scenario: str, indices: np.ndarray,
                     setpoint: np.ndarray, criteria: LandingCriteria | None = None) -> dict[str, np.ndarray]:
     """Per-sample result columns (``COLUMNS``) of a batch.
@@ -201,10 +223,7 @@ def outcome_columns(outcome: Outcome, scenario: str, indices: np.ndarray,
     td = outcome.touchdown
     landed = outcome.status == LANDED
     pos = np.where(landed[:, None], td.rel_position, np.nan)
-    vessel_euler = np.where(landed[:, None], td.vessel_euler, 0.0)
-    rot = np.asarray(as_arrays(jax.vmap(rotation)(jnp.asarray(vessel_euler, jnp.float64 if pos.dtype == np.float64
-                                                               else jnp.float32))))  # (n, 3, 3)
-    deck = np.einsum("nji,nj->ni", rot, np.nan_to_num(pos))  # R_t2^T xi: landing point in the deck frame
+    deck = deck_frame(np.nan_to_num(pos), np.where(landed[:, None], td.vessel_euler, 0.0)).astype(pos.dtype)
     deck[~landed] = np.nan
     hover = outcome.descent_rel_position - np.asarray(setpoint)
     columns = {

@@ -238,13 +238,18 @@ def read_envelope_csv(path: str | Path) -> tuple[list[str], list[dict[str, float
 
 
 def run_envelope(study: Study, axes: Sequence[Axis], out_dir: str | Path, level: float = 0.95,
-                 resume: bool = False, progress: bool = True, plots: bool = True) -> dict[str, Any]:
+                 resume: bool = False, progress: bool = True, plots: bool = True, ray: bool = False,
+                 ray_address: str | None = None) -> dict[str, Any]:
     """Run the envelope's study with ``driver.run_sweep`` and write ``envelope.csv``, ``envelope.json``
-    and the figures; returns the ``envelope.json`` content."""
+    and the figures; returns the ``envelope.json`` content.
+
+    ``ray``: run the cells' chunks as Ray tasks on the cluster at ``ray_address`` (None: a local one),
+    written here exactly as a local envelope's (``driver.run_sweep``)."""
     from landing_jax.montecarlo.driver import run_sweep
 
     out = Path(out_dir)
-    summary = run_sweep(study, out, resume=resume, progress=progress, plots=False)
+    label = f"envelope, {len(study.scenarios)} cells" if progress else False
+    summary = run_sweep(study, out, resume=resume, progress=label, plots=False, ray=ray, ray_address=ray_address)
     rows = envelope_rows(axes, summary)
     write_envelope_csv(out / "envelope.csv", axes, rows)
     meta = {k: v for k, v in summary.items() if k not in ("scenarios", "configs")}
