@@ -320,6 +320,38 @@ def envelope(
                f"wall {t['wall_s']:.1f} s, peak RSS {result['peak_rss_mb']:.0f} MB)")
 
 
+@app.command("envelope-compare")
+def envelope_compare(
+    base: Annotated[Path, typer.Argument(help="Output directory of the reference envelope (e.g. the dwell trigger).")],
+    other: Annotated[Path, typer.Argument(help="Output directory of the envelope to compare with it.")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output directory (default: OTHER/compare_<BASE's name>).")] = None,
+    level: Annotated[float | None, typer.Option(
+        "--level", help="Envelope level for 'inside' (default: BASE's --level).")] = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
+) -> None:
+    """Paired difference of two envelopes' p_safe per cell (same grid, seed and samples: common random
+    numbers), with Newcombe's paired 95 % interval: comparison.csv, .json, .md and difference heat maps."""
+    from landing_jax.montecarlo import envelope as env
+
+    if level is not None and not 0.0 < level < 1.0:
+        fail(f"--level must be between 0 and 1; got {level}")
+    try:
+        result = env.compare_envelopes(base, other, level)
+    except ConfigError as err:
+        fail(str(err))
+    out = out or other / f"compare_{base.resolve().name}"
+    try:
+        paths = env.write_comparison(result, out, base.resolve().name, other.resolve().name, plots=not no_plots)
+    except OSError as err:
+        fail(f"cannot write to '{out}': {err.strerror or err}")
+    typer.echo(f"{result['cells']} cells: inside the envelope {result['cells_inside_base']} ({base}) -> "
+               f"{result['cells_inside_other']} ({other}), {result['cells_gained']} gained, {result['cells_lost']} "
+               f"lost; paired 95 % interval above 0 in {result['cells_better']} cells, below 0 in "
+               f"{result['cells_worse']}")
+    typer.echo(f"wrote {len(paths)} files to {out}")
+
+
 def _interrupted(out: Path, study) -> None:
     """After a stopped sweep or envelope: how many chunks are saved, and exit 130."""
     from landing_jax.montecarlo.driver import _chunks_present, plan

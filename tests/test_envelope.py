@@ -239,3 +239,94 @@ def test_array_parameter_check_is_data_driven():
             continue
         with pytest.raises(cfg.ConfigError, match=f"changes the static setting '{field}'"):
             env.check_array_parameters(base, [axis])
+
+
+def _paired_counts(rng, n, p_both, p_first_only, p_second_only):
+    """One simulated 2 x 2 table of n pairs: (both, only_first, only_second, neither)."""
+    cell = rng.choice(4, size=n, p=[p_both, p_first_only, p_second_only, 1 - p_both - p_first_only - p_second_only])
+    return tuple(int(np.sum(cell == k)) for k in range(4))
+
+
+@pytest.mark.parametrize("n, table", [(200, (0.80, 0.06, 0.02)), (1000, (0.93, 0.012, 0.008)),
+                                      (80, (0.45, 0.10, 0.05))])
+def test_paired_difference_interval_covers_the_true_difference(n, table):
+    """Newcombe's paired interval (method 10) covers the true p_first - p_second in 95 % of simulated
+    tables (Monte-Carlo error of the rate: 0.0034 at 4000 tables), is antisymmetric in the two arms,
+    contains its estimate, and is narrower than the same marginals' interval for independent samples
+    (phi = 0), the gain of common random numbers."""
+    from landing_jax.analysis.statistics import paired_difference_interval, wilson_interval
+
+    rng = np.random.default_rng(11)
+    truth = table[1] - table[2]
+    hits, widths, widths_independent = 0, [], []
+    for _ in range(4000):
+        a, b, c, d = _paired_counts(rng, n, *table)
+        diff, lo, hi = paired_difference_interval(a, b, c, d)
+        hits += lo <= truth <= hi
+        assert lo <= diff <= hi and diff == pytest.approx((b - c) / n, abs=1e-15)
+        swapped = paired_difference_interval(a, c, b, d)
+        assert swapped == pytest.approx((-diff, -hi, -lo), abs=1e-12)
+        widths.append(hi - lo)
+        (l1, u1), (l2, u2) = wilson_interval(a + b, n), wilson_interval(a + c, n)
+        p1, p2 = (a + b) / n, (a + c) / n
+        widths_independent.append(math.hypot(p1 - l1, u2 - p2) + math.hypot(u1 - p1, p2 - l2))
+    assert 0.93 <= hits / 4000 <= 0.97, hits / 4000
+    assert np.mean(widths) < 0.9 * np.mean(widths_independent)
+
+
+def test_paired_difference_interval_of_identical_verdicts_is_not_degenerate():
+    """Every pair agrees (the same 970 safe samples in both envelopes): the difference is 0 and its interval
+    contains 0 with a positive width (a Wald interval of the pair differences would be [0, 0])."""
+    from landing_jax.analysis.statistics import paired_difference_interval
+
+    diff, lo, hi = paired_difference_interval(970, 0, 0, 30)
+    assert diff == 0.0 and lo < 0.0 < hi and hi - lo > 1e-3
+
+
+def test_envelope_compare_counts_the_discordant_samples(envelopes, tmp_path):
+    """``envelope-compare`` pairs the two envelopes sample by sample: the same envelope at two chunk sizes
+    differs nowhere; after flipping known verdicts in one cell of a copy, the comparison counts exactly those
+    samples, with the interval of ``paired_difference_interval``; mismatched grids are one-line errors."""
+    import json
+    import shutil
+
+    import pyarrow.parquet as pq
+    from typer.testing import CliRunner
+
+    from landing_jax.analysis.statistics import paired_difference_interval
+    from landing_jax.cli import app
+
+    _, a, b = envelopes
+    same = env.compare_envelopes(a, b)
+    assert same["cells"] == 4 and same["cells_gained"] == same["cells_lost"] == 0
+    assert all(r["diff"] == 0 and r["only_base_safe"] == r["only_other_safe"] == 0 and r["diff_lo"] < 0 < r["diff_hi"]
+               for r in same["rows"])
+    other = tmp_path / "flipped"
+    shutil.copytree(b, other)
+    cell = "vessel.sea_state_6__wind.steady_0.5"
+    first = sorted((other / "landings" / f"scenario={cell}").glob("chunk_*.parquet"))[0]
+    table = pq.read_table(first)
+    safe = table.column("safe").to_numpy(zero_copy_only=False).copy()
+    to_unsafe, to_safe = np.flatnonzero(safe)[:3], np.flatnonzero(~safe)[:2]
+    assert to_unsafe.size == 3 and to_safe.size == 2  # sea state 6 has both verdicts in its first chunk
+    safe[to_unsafe], safe[to_safe] = False, True
+    pq.write_table(table.set_column(table.schema.get_field_index("safe"), "safe", [safe]), first)
+    result = CliRunner().invoke(app, ["envelope-compare", str(a), str(other), "--out", str(tmp_path / "cmp")])
+    assert result.exit_code == 0, result.output
+    rows = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["rows"]
+    row = next(r for r in rows if r["vessel.sea_state"] == 6 and r["wind.steady"] == 0.5)
+    assert (row["only_base_safe"], row["only_other_safe"]) == (3, 2)
+    base_safe = next(r for r in same["rows"] if r["vessel.sea_state"] == 6 and r["wind.steady"] == 0.5)["p_base"] * 80
+    both = round(base_safe) - 3
+    assert (row["diff"], row["diff_lo"], row["diff_hi"]) == pytest.approx(
+        paired_difference_interval(both, 2, 3, 80 - both - 5), abs=1e-15)
+    assert all(r["only_base_safe"] == r["only_other_safe"] == 0 for r in rows if r is not row)
+    assert (tmp_path / "cmp" / "difference_vessel.sea_state__wind.steady.png").stat().st_size > 0
+    assert "| 6 | 0.5 |" in (tmp_path / "cmp" / "comparison.md").read_text()
+    # a different seed is not a paired comparison; a directory without an envelope is not one at all
+    meta = json.loads((other / "envelope.json").read_text())
+    (other / "envelope.json").write_text(json.dumps({**meta, "seed": 1}))
+    for args, message in (([str(a), str(other)], "differ in their seed"),
+                          ([str(a), str(tmp_path)], "holds no envelope")):
+        bad = CliRunner().invoke(app, ["envelope-compare", *args, "--no-plots"])
+        assert bad.exit_code == 2 and message in bad.output and len(bad.output.strip().splitlines()) == 1, bad.output

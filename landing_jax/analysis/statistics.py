@@ -28,6 +28,36 @@ def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float,
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def paired_difference_interval(both: int, only_first: int, only_second: int, neither: int,
+                               z: float = Z95) -> tuple[float, float, float]:
+    """``(d, lo, hi)``: the difference ``d = p_first - p_second`` of two proportions measured on the SAME
+    units (paired data: here the same samples, common random numbers, under two descent triggers) with
+    Newcombe's hybrid score interval for paired data (Newcombe 1998, Stat. Med. 17:2635-2650, method 10).
+
+    The 2 x 2 table of the pairs: ``both`` succeed, ``only_first``, ``only_second``, ``neither``. The
+    interval combines the two marginals' Wilson intervals with the phi coefficient of the table (its
+    ``ad - bc`` shrunk by n/2 toward 0 when positive, as in method 10), so it is narrow when the pairs agree
+    (the gain of pairing) and, unlike the Wald interval of the pair differences, not degenerate when every
+    pair agrees. ``tests/test_envelope.py`` checks its coverage by simulation and its antisymmetry.
+    """
+    n = both + only_first + only_second + neither
+    if n <= 0:
+        return (math.nan, math.nan, math.nan)
+    m1, m2 = both + only_first, both + only_second
+    p1, p2 = m1 / n, m2 / n
+    l1, u1 = wilson_interval(m1, n, z)
+    l2, u2 = wilson_interval(m2, n, z)
+    e = both * neither - only_first * only_second
+    denom_sq = float(m1) * m2 * (n - m1) * (n - m2)
+    phi = 0.0
+    if denom_sq > 0.0:
+        phi = max(e - n / 2.0, 0.0) / math.sqrt(denom_sq) if e > 0 else e / math.sqrt(denom_sq)
+    d = p1 - p2
+    lower = math.sqrt(max((p1 - l1) ** 2 - 2 * phi * (p1 - l1) * (u2 - p2) + (u2 - p2) ** 2, 0.0))
+    upper = math.sqrt(max((u1 - p1) ** 2 - 2 * phi * (u1 - p1) * (p2 - l2) + (p2 - l2) ** 2, 0.0))
+    return (d, max(-1.0, d - lower), min(1.0, d + upper))
+
+
 def _num(x: Any) -> float | None:
     x = float(x)
     return x if math.isfinite(x) else None

@@ -275,3 +275,126 @@ def describe_plan(study: Study, axes: Sequence[Axis], out_dir: str | Path, resum
 
 def values_array(rows: list[dict[str, Any]], key: str) -> np.ndarray:
     return np.array([np.nan if r[key] is None else r[key] for r in rows], dtype=float)
+
+
+# ---- comparing two envelopes (landing-jax envelope-compare) -------------------------------------------------
+
+COMPARE_COLUMNS = ("samples", "p_base", "p_other", "diff", "diff_lo", "diff_hi", "only_base_safe",
+                   "only_other_safe", "inside_base", "inside_other")
+
+
+def _read_envelope(path: Path) -> dict[str, Any]:
+    import json
+
+    file = path / "envelope.json"
+    try:
+        data = json.loads(file.read_text())
+    except FileNotFoundError:
+        raise cfg.ConfigError(f"'{path}' holds no envelope (no envelope.json): run landing-jax envelope "
+                              "first") from None
+    except (OSError, ValueError) as err:
+        raise cfg.ConfigError(f"cannot read '{file}': {err}") from None
+    if not isinstance(data, dict) or "axes" not in data or "rows" not in data:
+        raise cfg.ConfigError(f"'{file}' is not an envelope.json (no axes / rows)")
+    return data
+
+
+def _safe_column(path: Path, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(sample (n,), safe (n,)) of one cell's chunks under ``path/landings``, in sample order."""
+    from landing_jax.montecarlo.driver import _load_chunk, _scenario_dir
+
+    files = sorted(_scenario_dir(path, name).glob("chunk_*.parquet"))
+    if not files:
+        raise cfg.ConfigError(f"'{path}' has no landings for cell '{name}' (the envelope is incomplete: --resume it)")
+    try:
+        parts = [_load_chunk(f, ["sample", "safe"]) for f in files]
+    except Exception as err:  # a damaged Parquet file (pyarrow raises its own types)
+        raise cfg.ConfigError(f"cannot read the landings of cell '{name}' in '{path}': {err}") from None
+    return (np.concatenate([p["sample"] for p in parts]), np.concatenate([p["safe"] for p in parts]).astype(bool))
+
+
+def compare_envelopes(base_dir: str | Path, other_dir: str | Path, level: float | None = None) -> dict[str, Any]:
+    """The paired difference ``p_safe(other) - p_safe(base)`` in every cell of two envelopes over the same
+    grid, seed and samples (common random numbers: sample i of a cell has the same waves, wind and
+    dispersion in both, so the comparison is paired sample by sample).
+
+    Per cell: both ``p_safe``, the difference with Newcombe's paired 95 % interval
+    (``statistics.paired_difference_interval``), the discordant counts (samples safe under one only) and
+    whether the cell is inside each envelope (Wilson lower bound >= ``level``; default: base's level).
+    Raises ``ConfigError`` (one line) when the two are not over the same grid, seed and samples."""
+    from landing_jax.analysis.statistics import paired_difference_interval
+
+    base_dir, other_dir = Path(base_dir), Path(other_dir)
+    base, other = _read_envelope(base_dir), _read_envelope(other_dir)
+    for key, what in (("axes", "axes"), ("seed", "seed"), ("samples_per_cell", "samples per cell")):
+        if base.get(key) != other.get(key):
+            raise cfg.ConfigError(f"the envelopes in '{base_dir}' and '{other_dir}' differ in their {what} "
+                                  f"({base.get(key)!r} vs {other.get(key)!r}): a paired comparison needs the "
+                                  "same grid, seed and samples")
+    axes = [Axis(a["key"], tuple(a["values"])) for a in base["axes"]]
+    level = float(base.get("level", 0.95) if level is None else level)
+    rows = []
+    for b_row, o_row in zip(base["rows"], other["rows"]):
+        values = [b_row[a.key] for a in axes]
+        name = cell_name(axes, values)
+        sample_b, safe_b = _safe_column(base_dir, name)
+        sample_o, safe_o = _safe_column(other_dir, name)
+        if not np.array_equal(sample_b, sample_o):
+            raise cfg.ConfigError(f"cell '{name}': the two envelopes hold different samples; they are not paired")
+        both, only_b = int(np.sum(safe_b & safe_o)), int(np.sum(safe_b & ~safe_o))
+        only_o, neither = int(np.sum(~safe_b & safe_o)), int(np.sum(~safe_b & ~safe_o))
+        d, lo, hi = paired_difference_interval(both, only_o, only_b, neither)
+        row = {a.key: v for a, v in zip(axes, values)}
+        row.update(samples=int(safe_b.size), p_base=float(safe_b.mean()), p_other=float(safe_o.mean()), diff=d,
+                   diff_lo=lo, diff_hi=hi, only_base_safe=only_b, only_other_safe=only_o,
+                   inside_base=bool(b_row["p_safe_lo"] >= level), inside_other=bool(o_row["p_safe_lo"] >= level))
+        rows.append(row)
+    gained = [r for r in rows if r["inside_other"] and not r["inside_base"]]
+    lost = [r for r in rows if r["inside_base"] and not r["inside_other"]]
+    return {"base": str(base_dir), "other": str(other_dir), "axes": base["axes"], "level": level,
+            "seed": base["seed"], "samples_per_cell": base["samples_per_cell"],
+            "interval": "Newcombe (1998) paired hybrid score, method 10, 95 %",
+            "cells": len(rows), "cells_inside_base": sum(r["inside_base"] for r in rows),
+            "cells_inside_other": sum(r["inside_other"] for r in rows), "cells_gained": len(gained),
+            "cells_lost": len(lost), "cells_better": sum(r["diff_lo"] > 0 for r in rows),
+            "cells_worse": sum(r["diff_hi"] < 0 for r in rows), "rows": rows}
+
+
+def write_comparison(result: dict[str, Any], out_dir: str | Path, base_label: str, other_label: str,
+                     plots: bool = True) -> list[Path]:
+    """``comparison.csv`` (one row per cell), ``comparison.json``, ``comparison.md`` (the cells where the two
+    differ in a sample, and the count lines) and the difference heat maps; returns the paths written."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    keys = [a["key"] for a in result["axes"]]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([*keys, *COMPARE_COLUMNS])
+    for r in result["rows"]:
+        writer.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in (*keys, *COMPARE_COLUMNS)])
+    atomic_write_text(out / "comparison.csv", buffer.getvalue())
+    atomic_write_json(out / "comparison.json", {**result, "base_label": base_label, "other_label": other_label})
+    lines = [f"# p_safe: {other_label} against {base_label} (paired, {result['samples_per_cell']} samples per cell, "
+             f"seed {result['seed']})", "",
+             f"- {result['cells']} cells; inside the envelope (Wilson lower bound >= {result['level']:g}): "
+             f"{result['cells_inside_base']} under {base_label}, {result['cells_inside_other']} under {other_label} "
+             f"({result['cells_gained']} gained, {result['cells_lost']} lost).",
+             f"- Paired 95 % interval ({result['interval']}) above 0 in {result['cells_better']} cells, below 0 in "
+             f"{result['cells_worse']}; the other cells' intervals contain 0.",
+             "- Cells listed below: those where some sample's verdict differs between the two.", "",
+             "| " + " | ".join([*keys, base_label, other_label, f"{other_label} - {base_label} [95 % CI]",
+                                 f"safe only under {base_label}", f"safe only under {other_label}"]) + " |",
+             "|" + "---|" * (len(keys) + 5)]
+    for r in result["rows"]:
+        if r["only_base_safe"] == 0 and r["only_other_safe"] == 0:
+            continue
+        lines.append("| " + " | ".join([*(f"{r[k]:g}" for k in keys), f"{r['p_base']:.3f}", f"{r['p_other']:.3f}",
+                                        f"{r['diff']:+.3f} [{r['diff_lo']:+.3f}, {r['diff_hi']:+.3f}]",
+                                        str(r["only_base_safe"]), str(r["only_other_safe"])]) + " |")
+    atomic_write_text(out / "comparison.md", "\n".join(lines) + "\n")
+    paths = [out / "comparison.csv", out / "comparison.json", out / "comparison.md"]
+    if plots:
+        from landing_jax.plotting.envelope import plot_difference
+
+        paths += plot_difference(result["rows"], keys, out, f"{other_label} - {base_label}")
+    return paths

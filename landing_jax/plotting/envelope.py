@@ -181,3 +181,59 @@ def plot_polar(rows: list[dict[str, Any]], axes: Sequence[str], level: float, ou
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_difference(rows: list[dict[str, Any]], axes: Sequence[str], out_dir: str | Path, label: str) -> list[Path]:
+    """``difference_<a>__<b>.png`` for every pair of axes with two values or more: the paired difference
+    ``diff`` of two envelopes' ``p_safe`` (rows of ``envelope.compare_envelopes``), diverging colours,
+    each cell annotated; a cell whose 95 % interval excludes 0 in bold with a black frame. Panels over
+    the other axes as in ``plot_envelope`` (beyond ``MAX_PANELS``: the largest |diff| over them)."""
+    out = Path(out_dir)
+    paths: list[Path] = []
+    multi = [k for k in axes if len({_value(r, k) for r in rows}) >= 2]
+    span = max([abs(_value(r, "diff")) for r in rows] + [0.05])
+    for pair in itertools.combinations(multi, 2):
+        panels = _panels(rows, axes, pair)
+        others = [k for k in axes if k not in pair]
+        n = len(panels)
+        ncol = min(4, n)
+        nrow = -(-n // ncol)
+        fig, grid_axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol + 1.0, 3.9 * nrow + 0.8), squeeze=False,
+                                      layout="constrained")
+        image = None
+        for ax, (fixed, reduced) in zip(grid_axes.ravel(), panels):
+            if reduced:  # the largest |diff| over the other axes (_grid keeps the minimum: of -|diff|)
+                va, vb, d = _grid([{**r, "neg": -abs(_value(r, "diff"))} for r in rows], *pair, fixed, "neg", True)
+                d, significant = -d, np.zeros(d.shape, bool)
+            else:
+                va, vb, d = _grid(rows, *pair, fixed, "diff", False)
+                _, _, lo = _grid(rows, *pair, fixed, "diff_lo", False)
+                _, _, hi = _grid(rows, *pair, fixed, "diff_hi", False)
+                significant = (lo > 0) | (hi < 0)
+            image = ax.imshow(d.T, origin="lower", aspect="auto", vmin=-span, vmax=span, cmap="RdBu",
+                              extent=(-0.5, va.size - 0.5, -0.5, vb.size - 0.5))
+            ax.set_xticks(range(va.size), [f"{v:g}" for v in va], fontsize=8)
+            ax.set_yticks(range(vb.size), [f"{v:g}" for v in vb], fontsize=8)
+            ax.set_xlabel(pair[0])
+            ax.set_ylabel(pair[1])
+            for i, j in itertools.product(range(va.size), range(vb.size)):
+                if not np.isfinite(d[i, j]):
+                    continue
+                sig = bool(significant[i, j])
+                if va.size * vb.size <= 150:
+                    ax.text(i, j, f"{d[i, j]:+.2f}", ha="center", va="center", fontsize=7,
+                            fontweight="bold" if sig else "normal")
+                if sig:
+                    ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, lw=1.5, ec="k"))
+            if others:
+                ax.set_title(_label(fixed, reduced, others) + (" (|diff|)" if reduced else ""), fontsize=9)
+        for ax in grid_axes.ravel()[n:]:
+            ax.set_axis_off()
+        fig.colorbar(image, ax=grid_axes, shrink=0.8, label=f"p_safe: {label}")
+        fig.suptitle(f"Paired difference in P(safe landing), {label}; framed: 95 % interval excludes 0",
+                     fontsize=11)
+        path = out / f"difference_{pair[0]}__{pair[1]}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
