@@ -135,14 +135,17 @@ def _load_chunk(path: Path, columns: list[str] | None = None) -> dict[str, np.nd
     """A chunk file's columns (all, or ``columns``), with ``scenario`` from its partition directory."""
     import pyarrow.parquet as pq
 
-    table = pq.read_table(path, columns=None if columns is None else [c for c in columns if c != "scenario"])
+    # One thread: a chunk file is small, and pyarrow's thread pool cost more than the read (0.73 -> 0.35 s for
+    # the 245 files of a 1e6-sample scenario, one pass of three columns).
+    table = pq.read_table(path, columns=None if columns is None else [c for c in columns if c != "scenario"],
+                          use_threads=False)
     out = {}
     for name in ([*engine.COLUMNS] if columns is None else columns):
         if name == "scenario":
             out[name] = np.full(table.num_rows, path.parent.name.split("=", 1)[1])
         elif name in table.column_names:
             col = table.column(name)
-            out[name] = (np.asarray(col.to_pylist(), dtype=str) if name in STRING_COLUMNS
+            out[name] = (col.to_numpy(zero_copy_only=False).astype(str) if name in STRING_COLUMNS
                          else col.to_numpy(zero_copy_only=False))
     for name in table.column_names:  # columns this version does not list (kept, not dropped)
         out.setdefault(name, table.column(name).to_numpy(zero_copy_only=False))
