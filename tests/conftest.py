@@ -56,6 +56,35 @@ def rac_outcome_fn(rac_configs):
     return params, jax.jit(lambda p, seed, index: rollout(p, settings, seed, index)[0])
 
 
+# The small study of the sweep-machinery tests (tests/test_dataset.py, test_reliability.py, test_ray_sweep.py):
+# two 1-s hover scenarios in float32, 32 samples in chunks of 16 (one compiled batch shape, 32 samples, shared
+# with tests/test_montecarlo.py).
+TWO_HOVER_STUDY = """
+[simulation]
+duration_s = 1.0
+
+[sweep]
+samples = 32
+chunk_size = 16
+
+[[scenarios]]
+name = "w1_ss2"
+overrides = { "wind.condition" = 1, "vessel.sea_state" = 2 }
+
+[[scenarios]]
+name = "w2_ss6"
+overrides = { "wind.condition" = 2, "vessel.sea_state" = 6 }
+"""
+
+
+@pytest.fixture(scope="session")
+def study_path(tmp_path_factory):
+    """Path of ``TWO_HOVER_STUDY`` written once for the session (read-only for the tests)."""
+    path = tmp_path_factory.mktemp("two_hover") / "study.toml"
+    path.write_text(TWO_HOVER_STUDY)
+    return path
+
+
 # The quick loop (``pytest -q -m "not slow"``, README "Development") leaves these out: subprocess sweeps and
 # the modules whose fixtures compile whole studies or reverse-mode gradients (each 10-60 s on 2 cores). The
 # README's test command, which CI runs, still runs every one of them.

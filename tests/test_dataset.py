@@ -13,31 +13,6 @@ from landing_jax.analysis.statistics import scenario_statistics
 from landing_jax.montecarlo import driver, engine
 from landing_jax.montecarlo.study import load_study
 
-# Two 1-s hover scenarios in float32 (the compiled batch of tests/test_montecarlo.py and test_reliability.py).
-STUDY = """
-[simulation]
-duration_s = 1.0
-
-[sweep]
-samples = 32
-chunk_size = 16
-
-[[scenarios]]
-name = "w1_ss2"
-overrides = { "wind.condition" = 1, "vessel.sea_state" = 2 }
-
-[[scenarios]]
-name = "w2_ss6"
-overrides = { "wind.condition" = 2, "vessel.sea_state" = 6 }
-"""
-
-
-@pytest.fixture(scope="module")
-def study_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("dataset") / "study.toml"
-    path.write_text(STUDY)
-    return path
-
 
 @pytest.fixture(scope="module")
 def sweeps(study_path, tmp_path_factory):

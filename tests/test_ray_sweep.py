@@ -17,30 +17,6 @@ from landing_jax.montecarlo.study import load_study  # noqa: E402
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning",
                                         "ignore::pytest.PytestUnraisableExceptionWarning")
 
-# The two 1-s hover scenarios of tests/test_dataset.py (float32, 2 x 2 chunks of 16).
-STUDY = """
-[simulation]
-duration_s = 1.0
-
-[sweep]
-samples = 32
-chunk_size = 16
-
-[[scenarios]]
-name = "w1_ss2"
-overrides = { "wind.condition" = 1, "vessel.sea_state" = 2 }
-
-[[scenarios]]
-name = "w2_ss6"
-overrides = { "wind.condition" = 2, "vessel.sea_state" = 6 }
-"""
-
-
-@pytest.fixture(scope="module")
-def study_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("ray") / "study.toml"
-    path.write_text(STUDY)
-    return path
 
 
 def test_ray_sweep_with_a_killed_worker_equals_the_local_sweep(study_path, tmp_path, monkeypatch):

@@ -17,35 +17,11 @@ from landing_jax.closed_loop import DIVERGED, DIVERGENCE_TILT_RAD, LANDED, build
 from landing_jax.montecarlo.driver import run_sweep
 from landing_jax.montecarlo.study import load_study
 
-# Shares the compiled float32 batch of tests/test_montecarlo.py (two 1-s hover scenarios, batches of 32).
-STUDY = """
-[simulation]
-duration_s = 1.0
-
-[sweep]
-samples = 32
-chunk_size = 16
-
-[[scenarios]]
-name = "w1_ss2"
-overrides = { "wind.condition" = 1, "vessel.sea_state" = 2 }
-
-[[scenarios]]
-name = "w2_ss6"
-overrides = { "wind.condition" = 2, "vessel.sea_state" = 6 }
-"""
-
-# float32 against float64 landing statistics of STUDY (r50, r95, r_max, mean x and y): the largest measured
-# difference is 2.4e-7 m (r50; means <= 1.3e-7 m) against r95 of 0.05 and 0.17 m. The bound, 40 times
-# that, leaves room for other CPUs and compilers.
+# float32 against float64 landing statistics of the study (conftest.TWO_HOVER_STUDY; r50, r95, r_max, mean x
+# and y): the largest measured difference is 2.4e-7 m (r50; means <= 1.3e-7 m) against r95 of 0.05 and 0.17 m.
+# The bound, 40 times that, leaves room for other CPUs and compilers.
 DTYPE_TOLERANCE_M = 1e-5
 
-
-@pytest.fixture(scope="module")
-def study_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("reliability") / "study.toml"
-    path.write_text(STUDY)
-    return path
 
 
 @pytest.fixture(scope="module")
