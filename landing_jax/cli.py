@@ -399,6 +399,11 @@ SpeedRefOpt = Annotated[float, typer.Option(
     "--speed-ref", help="landing_cost: reference touchdown speed v_ref, m/s.")]
 SpeedWeightOpt = Annotated[float, typer.Option(
     "--speed-weight", help="landing_cost: weight w of mean v^2 / v_ref^2 against mean r^2 / R^2.")]
+AttitudeWeightOpt = Annotated[float, typer.Option(
+    "--attitude-weight", help="landing_cost: weight w_a of the mean squared relative attitude at touchdown "
+    "(roll, pitch, yaw) / a_ref^2; 0 (default) = no attitude term.")]
+AttitudeRefOpt = Annotated[float, typer.Option(
+    "--attitude-ref", help="landing_cost: reference relative attitude a_ref, deg.")]
 RadiusRefOpt = Annotated[float, typer.Option(
     "--radius", help="landing_cost: reference radius R, m (and fraction_within's radius).")]
 
@@ -414,6 +419,8 @@ def sensitivity(
     radius: RadiusRefOpt = 0.2,
     speed_ref: SpeedRefOpt = 0.5,
     speed_weight: SpeedWeightOpt = 1.0,
+    attitude_weight: AttitudeWeightOpt = 0.0,
+    attitude_ref: AttitudeRefOpt = 10.0,
     out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("results/sensitivity"),
     scenario: ScenarioOpt = None,
     seed: SeedOpt = None,
@@ -427,9 +434,9 @@ def sensitivity(
 
     if samples < 1:
         fail(f"--samples must be at least 1; got {samples}")
+    spec = _metric_spec(metric, radius, speed_ref, speed_weight, attitude_weight, attitude_ref)
     chosen = _scenario(config, scenario, _extra(set_, seed, x64))
     names = [n.strip() for n in params.split(",") if n.strip()] if params else list(RAC_GAINS)
-    spec = _metric_spec(metric, radius, speed_ref, speed_weight)
     try:
         result = run_sensitivity(chosen, names, spec, samples, check=check, mode=mode)
     except ConfigError as err:
@@ -472,7 +479,7 @@ def sensitivity_study(
 ) -> None:
     """Normalised sensitivities of r^2, touchdown speed and landing_cost to every gain and the main physical
     parameters, for every scenario of a study (float64), checked by finite differences; table and heat map."""
-    from landing_jax.analysis.studies import STUDY_PARAMETERS, run_sensitivity_study, sensitivity_markdown
+    from landing_jax.analysis.studies import run_sensitivity_study, sensitivity_markdown, study_parameters
     from landing_jax.montecarlo.study import load_study
     from landing_jax.plotting.analysis import plot_sensitivity_heatmap
     from landing_jax.provenance import atomic_write_json, atomic_write_text
@@ -482,7 +489,7 @@ def sensitivity_study(
             fail(f"{name} must be at least {low}; got {value}")
     try:
         study = load_study(config, [*_extra(set_, seed, False), 'simulation.dtype="float64"'])
-        names = [n.strip() for n in params.split(",") if n.strip()] if params else list(STUDY_PARAMETERS)
+        names = [n.strip() for n in params.split(",") if n.strip()] if params else study_parameters(study)
         result = run_sensitivity_study(study, samples, names, check_count=check_count,
                                        log=lambda message: typer.echo(message, err=True))
     except ConfigError as err:
@@ -542,16 +549,21 @@ def _weights(items: list[str] | None) -> dict[str, float]:
     return out
 
 
-def _metric_spec(metric: str, radius: float, speed_ref: float, speed_weight: float):
+def _metric_spec(metric: str, radius: float, speed_ref: float, speed_weight: float, attitude_weight: float = 0.0,
+                 attitude_ref_deg: float = 10.0):
+    import math
+
     from landing_jax.analysis.sensitivity import MetricSpec
 
-    for name, value in (("--radius", radius), ("--speed-ref", speed_ref)):
+    for name, value in (("--radius", radius), ("--speed-ref", speed_ref), ("--attitude-ref", attitude_ref_deg)):
         if not value > 0:
             fail(f"{name} must be positive; got {value}")
-    if not speed_weight >= 0:
-        fail(f"--speed-weight must be at least 0; got {speed_weight}")
+    for name, value in (("--speed-weight", speed_weight), ("--attitude-weight", attitude_weight)):
+        if not value >= 0:
+            fail(f"{name} must be at least 0; got {value}")
     try:
-        return MetricSpec(metric, radius=radius, speed_ref=speed_ref, speed_weight=speed_weight)
+        return MetricSpec(metric, radius=radius, speed_ref=speed_ref, speed_weight=speed_weight,
+                          attitude_ref=math.radians(attitude_ref_deg), attitude_weight=attitude_weight)
     except ConfigError as err:
         fail(str(err))
 
@@ -573,6 +585,8 @@ def tune(
     radius: RadiusRefOpt = 0.2,
     speed_ref: SpeedRefOpt = 0.5,
     speed_weight: SpeedWeightOpt = 1.0,
+    attitude_weight: AttitudeWeightOpt = 0.0,
+    attitude_ref: AttitudeRefOpt = 10.0,
     seed: SeedOpt = None,
     set_: SetOpt = None,
     x64: X64Opt = False,
@@ -588,7 +602,7 @@ def tune(
             fail(f"{name} must be at least {1 if name == '--samples' else 0}; got {value}")
     if not learning_rate > 0:
         fail(f"--learning-rate must be positive; got {learning_rate}")
-    spec = _metric_spec(metric, radius, speed_ref, speed_weight)
+    spec = _metric_spec(metric, radius, speed_ref, speed_weight, attitude_weight, attitude_ref)
     extra = _extra(set_, seed, x64)
     chosen = _tune_selection(config, scenario, all_scenarios, extra)
     names = [n.strip() for n in params.split(",") if n.strip()] if params else ["k5", "k6", "k7", "k8"]
@@ -639,6 +653,8 @@ def tuning_study(
     radius: RadiusRefOpt = 0.2,
     speed_ref: SpeedRefOpt = 0.5,
     speed_weight: SpeedWeightOpt = 1.0,
+    attitude_weight: AttitudeWeightOpt = 0.0,
+    attitude_ref: AttitudeRefOpt = 10.0,
     out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("docs/studies/tuning"),
     tuned_config: Annotated[Path, typer.Option("--tuned-config", help="Where to write the tuned study.")] = Path(
         "configs/tuned/fig8_tuned.toml"),
@@ -657,7 +673,7 @@ def tuning_study(
             fail(f"{name} must be at least {low}; got {value}")
     if not learning_rate > 0:
         fail(f"--learning-rate must be positive; got {learning_rate}")
-    spec = _metric_spec(metric, radius, speed_ref, speed_weight)
+    spec = _metric_spec(metric, radius, speed_ref, speed_weight, attitude_weight, attitude_ref)
     names = [n.strip() for n in params.split(",") if n.strip()]
     try:
         report = run_tuning_study(config, names, spec, samples, steps, learning_rate, eval_samples, out,

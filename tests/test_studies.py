@@ -14,6 +14,7 @@ from landing_jax.analysis import studies, tuning
 from landing_jax.cli import app
 from landing_jax.montecarlo.study import load_study
 
+STUDIES = Path(__file__).resolve().parents[1] / "configs" / "studies"
 SHORT = ['simulation.dtype="float64"', "simulation.duration_s=1.0"]  # w1_ss2 hover descents, 50 steps
 
 
@@ -92,7 +93,12 @@ def test_study_sensitivities_equal_the_sensitivity_command(tmp_path):
     for label in cli["normalised"]:
         assert entry["normalised"]["landing_cost"][label] == pytest.approx(cli["normalised"][label], rel=1e-9), label
     assert abs(entry["normalised"]["landing_cost"]["vessel.wave_scale"]) > 1e-4  # the scale key does something
-    assert entry["check"]["max_relative_error"] < sens.CHECK_TOLERANCE["float64"]  # float64 finite differences
+    check = entry["check"]
+    assert check["max_relative_error"] < sens.CHECK_TOLERANCE["float64"]  # float64 Ridders finite differences
+    assert check["fd_method"]["method"] == "ridders" and check["evaluations"] == 2 * 12 * len(check["parameters"])
+    for p in check["parameters"]:  # the FD, its error estimate and its step are recorded
+        assert 0 < check["fd_step"]["landing_cost"][p] <= 1e-4 * max(abs(entry["parameter_values"][p]), 1e-3)
+        assert check["fd_error_estimate"]["landing_cost"][p] >= 0
 
 
 def test_scale_parameters_multiply_their_leaf():
@@ -105,6 +111,34 @@ def test_scale_parameters_multiply_their_leaf():
     scaled = sens.with_values(params, keys, jnp.asarray([2.0, 0.5]))
     np.testing.assert_array_equal(np.asarray(scaled.vessel.wave_accel), 2.0 * np.asarray(params.vessel.wave_accel))
     np.testing.assert_array_equal(np.asarray(scaled.quad.inertia), 0.5 * np.asarray(params.quad.inertia))
+
+
+def test_sea_scale_multiplies_the_spectral_amplitude_and_needs_a_spectral_sea():
+    from landing_jax.config import ConfigError
+    from landing_jax.montecarlo import engine
+
+    spectral = load_study((STUDIES / "spectral_sensitivity.toml"), SHORT)
+    params, _ = engine.scenario_model(spectral.scenarios[0], mode="rac")
+    assert float(sens.get_values(params, ["vessel.sea_scale"])[0]) == 1.0
+    scaled = sens.with_values(params, ["vessel.sea_scale"], jnp.asarray([1.5]))
+    assert float(scaled.sea.amplitude) == 1.5 * float(params.sea.amplitude) > 0
+    table2, _ = engine.scenario_model(load_study(None, SHORT).scenarios[0], mode="rac")
+    with pytest.raises(ConfigError, match="'vessel.sea_scale' needs vessel.sea_model"):
+        sens.get_values(table2, ["vessel.sea_scale"])
+
+
+def test_study_parameters_follow_the_controllers_and_the_sea():
+    from landing_jax.config import ConfigError
+
+    paper = studies.study_parameters(load_study(None))
+    assert paper == list(studies.STUDY_PARAMETERS) and "vessel.wave_scale" in paper
+    spectral = studies.study_parameters(load_study(STUDIES / "spectral_sensitivity.toml"))
+    assert spectral[:46] == paper[:46] and spectral[-1] == "vessel.sea_scale"
+    pid = studies.study_parameters(load_study(STUDIES / "spectral_sensitivity_pid.toml"))
+    assert "controller.pid.kp_vel_xy" in pid and not any(k.startswith("controller.r") for k in pid)
+    assert pid[-7:] == [*studies.PHYSICAL[:-1], "vessel.sea_scale"]
+    with pytest.raises(ConfigError, match="fly different controllers"):
+        studies.study_parameters(load_study(STUDIES / "controllers_spectral.toml"))
 
 
 def test_tuned_study_file_sets_the_gains_in_every_scenario(tmp_path):

@@ -4,7 +4,8 @@ A metric ``J(p)`` is a mean over a fixed batch of samples (common random numbers
 every evaluation) of a landing quantity at the interpolated touchdown, as a function of selected
 controller gains or physical parameters ``p``. Reverse mode differentiates through the whole scan with
 block checkpointing (``closed_loop.rollout_checkpointed``); forward mode (``jax.jacfwd``) is cheaper for
-a few parameters. ``finite_differences`` gives the central-difference check.
+a few parameters. ``ridders_differences`` gives the finite-difference check (Ridders' extrapolation of
+central differences; ``finite_differences`` is the plain fixed-step one).
 
 Where gradients are unreliable: the closed loop is piecewise smooth. Saturation (9), the boundary
 layers (14), (26), (39), (45), the touchdown step index and the RPC-to-RAC switch are kinks; the
@@ -74,6 +75,9 @@ SCALE_PATHS: dict[str, tuple[str, ...]] = {
     "quadrotor.drag_scale": ("quad", "drag"),  # K_t, Table 1
     "quadrotor.rot_drag_scale": ("quad", "rot_drag"),  # K_r, Table 1
     "vessel.wave_scale": ("vessel", "wave_accel"),  # zeta_1..3 of eq. (5): deck heave, roll, pitch amplitude
+    # the spectral sea's component amplitude sqrt(2 m0 / K) (physics/seas.py): the significant wave height
+    # Hs at a fixed spectral shape, so the deck motion of every line (vessel.sea_model = "spectrum" only)
+    "vessel.sea_scale": ("sea", "amplitude"),
 }
 PARAMETER_PATHS.update(SCALE_PATHS)
 # paper names (k5, kc3, k_sigma, beta_d4, kappa1, omega_n, ...) -> config key
@@ -99,6 +103,13 @@ def resolve(name: str) -> str:
                       "or a scalar config key")
 
 
+def check_available(keys: Sequence[str], configs: Sequence[dict]) -> None:
+    """``ConfigError`` before anything is built when a key's leaf is absent from a config's model: the
+    spectral sea's scale under Table 2's sea (baseline gains are checked when their leaf is read)."""
+    if "vessel.sea_scale" in keys and any(c["vessel"]["sea_model"] != "spectrum" for c in configs):
+        raise ConfigError('parameter \'vessel.sea_scale\' needs vessel.sea_model = "spectrum"')
+
+
 def short_name(key: str) -> str:
     """The paper name of a controller key, else the key itself."""
     leaf = key.rsplit(".", 1)[1]
@@ -107,6 +118,8 @@ def short_name(key: str) -> str:
 
 def _child(node: Any, part: str, key: str) -> Any:
     """``node.part`` (``node[part]`` in ``Params.controllers``); a controller that is not selected has none."""
+    if node is None:  # Params.sea is None under Table 2's sea
+        raise ConfigError(f"parameter '{key}' needs vessel.sea_model = \"spectrum\"")
     if isinstance(node, dict):
         if part not in node:
             raise ConfigError(f"parameter '{key}' is a gain of controller '{part}', which is not selected "
@@ -124,6 +137,9 @@ def get_values(params: Params, keys: Sequence[str]) -> jnp.ndarray:
     vals = []
     for key in keys:
         if key in SCALE_PATHS:
+            leaf = params
+            for part in PARAMETER_PATHS[key]:  # the leaf must exist (sea_scale: a spectral sea)
+                leaf = _child(leaf, part, key)
             vals.append(jnp.ones((), params.quad.mass.dtype))
             continue
         leaf: Any = params
@@ -154,13 +170,17 @@ def with_values(params: Params, keys: Sequence[str], values: jnp.ndarray) -> Par
 @dataclasses.dataclass(frozen=True)
 class MetricSpec:
     """A landing metric; ``radius`` (m) and ``width`` (m) shape ``fraction_within``'s sigmoid;
-    ``speed_ref`` (m/s) and ``speed_weight`` weigh the touchdown speed in ``landing_cost``."""
+    ``speed_ref`` (m/s) and ``speed_weight`` weigh the touchdown speed in ``landing_cost``, and
+    ``attitude_ref`` (rad) and ``attitude_weight`` the relative attitude at touchdown (off by default:
+    weight 0 leaves ``landing_cost`` exactly as without the term)."""
 
     name: str = "mean_sq_radius"
     radius: float = 0.2
     width: float = 0.02
     speed_ref: float = 0.5
     speed_weight: float = 1.0
+    attitude_ref: float = float(np.radians(10.0))
+    attitude_weight: float = 0.0
 
     def __post_init__(self):
         if self.name not in METRICS:
@@ -172,7 +192,9 @@ def metric_value(outcome: Outcome, spec: MetricSpec) -> jnp.ndarray:
 
     ``mean_sq_radius`` = mean(x^2 + y^2) (m^2); ``mean_radius`` (m); ``mean_touchdown_speed`` (m/s,
     vertical, relative to the deck); ``fraction_within`` = mean(sigmoid((R - r) / width)), a smooth
-    surrogate of the share landing inside R; ``landing_cost`` = mean(r^2) / R^2 + w mean(v^2) / v_ref^2.
+    surrogate of the share landing inside R; ``landing_cost`` = mean(r^2) / R^2 + w mean(v^2) / v_ref^2
+    (+ w_a mean(phi^2 + theta^2 + psi^2) / a_ref^2 when ``attitude_weight`` w_a > 0: the roll, pitch and
+    yaw of the quadrotor relative to the deck at touchdown, rad, yaw wrapped to (-pi, pi]).
     """
     td = outcome.touchdown
     landed = outcome.status == LANDED
@@ -189,8 +211,14 @@ def metric_value(outcome: Outcome, spec: MetricSpec) -> jnp.ndarray:
         return jnp.mean(jnp.where(landed, speed, nan))
     if spec.name == "fraction_within":
         return jnp.mean(jax.nn.sigmoid((spec.radius - jnp.sqrt(r2)) / spec.width))
-    return jnp.mean(r2) / spec.radius**2 + spec.speed_weight * jnp.mean(
+    cost = jnp.mean(r2) / spec.radius**2 + spec.speed_weight * jnp.mean(
         jnp.where(landed, speed, nan) ** 2) / spec.speed_ref**2
+    if spec.attitude_weight > 0:  # static: the default cost's program is unchanged
+        eul = td.rel_euler
+        yaw = jnp.arctan2(jnp.sin(eul[:, 2]), jnp.cos(eul[:, 2]))
+        att2 = jnp.where(landed, eul[:, 0] ** 2 + eul[:, 1] ** 2 + yaw**2, nan)
+        cost = cost + spec.attitude_weight * jnp.mean(att2) / spec.attitude_ref**2
+    return cost
 
 
 def _sample_rollout(settings: Settings, seed: int, checkpointed: bool, block: int) -> Callable:
@@ -276,6 +304,91 @@ def finite_differences(J: Callable, values: np.ndarray, rel_step: float) -> np.n
     return grads
 
 
+@dataclasses.dataclass(frozen=True)
+class RiddersSpec:
+    """Ridders' extrapolation of central differences (Press et al., Numerical Recipes 3rd ed., section 5.7,
+    ``dfridr``): ``rows`` central differences at the steps ``h_i = initial_rel_step max(|p|, 1e-3) / shrink^i``.
+
+    Fixed before any result was seen, for a piecewise-smooth Monte-Carlo metric: its kinks (saturation,
+    boundary layers, touchdown) lie at unknown, sample-dependent distances from the nominal point, and
+    only steps below the nearest kink see the local branch whose derivative the gradient is. So the
+    tableau starts at a small step (1e-4 relative in float64, where a smooth metric's truncation error is
+    already small), halves it 11 times down to 4.9e-8 (float64 round-off of the metric, ~1e-14 J / h,
+    still ~1e-6 of it), and keeps the whole tableau (no early exit: on such a metric the entries first
+    cross kinks and only then converge), returning the entry with the smallest error estimate.
+    """
+
+    initial_rel_step: float
+    shrink: float = 2.0
+    rows: int = 12
+
+
+RIDDERS = {"float64": RiddersSpec(1e-4, 2.0, 12), "float32": RiddersSpec(1e-1, 2.0, 6)}
+
+
+def ridders(f: Callable[[float], Any], x: float, h: float, shrink: float = 2.0, rows: int = 12
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Derivative of ``f`` at ``x`` by Ridders' extrapolation of central differences (Numerical Recipes
+    3rd ed., section 5.7, ``dfridr``).
+
+    Row ``i`` of the tableau is the central difference ``(f(x + h_i) - f(x - h_i)) / 2 h_i`` at
+    ``h_i = h / shrink^i``; column ``j`` is its ``j``-th Richardson extrapolation (the error of a central
+    difference is a series in ``h^2``, so ``A[j, i] = (c^2j A[j-1, i] - A[j-1, i-1]) / (c^2j - 1)``, ``c =
+    shrink``). The error estimate of an entry is the larger of its distances to the two lower-order entries
+    it came from; the result is the entry with the smallest estimate over the whole tableau.
+
+    Args:
+        f: ``x -> value``, a scalar or an (M,) array (the M metrics of one evaluation: each gets its own
+            tableau entry).
+        x: the point; ``h``: the first (largest) step; ``rows``: the number of steps (2 ``rows``
+            evaluations of ``f``).
+
+    Returns:
+        ``(derivative, error, step, order)``, each of ``f``'s shape: the chosen entry, its error estimate,
+        the smallest step ``h_i`` it used and its extrapolation order ``j``.
+    """
+    if rows < 2 or shrink <= 1.0 or not h > 0:
+        raise ValueError("ridders needs rows >= 2, shrink > 1 and h > 0")
+    table: list[list[np.ndarray]] = []  # table[i][j] = A[j, i]
+    best = err = step = order = None
+    for i in range(rows):
+        hi = h / shrink**i
+        up, down = x + hi, x - hi
+        row = [(np.asarray(f(up), float) - np.asarray(f(down), float)) / (up - down)]
+        fac = shrink**2
+        for j in range(1, i + 1):
+            row.append((row[j - 1] * fac - table[i - 1][j - 1]) / (fac - 1.0))
+            fac *= shrink**2
+            errt = np.maximum(np.abs(row[j] - row[j - 1]), np.abs(row[j] - table[i - 1][j - 1]))
+            if best is None:
+                best, err = row[j].copy(), errt
+                step, order = np.full(errt.shape, hi), np.full(errt.shape, j)
+            else:
+                better = errt < err  # a NaN estimate never wins
+                best, err = np.where(better, row[j], best), np.where(better, errt, err)
+                step, order = np.where(better, hi, step), np.where(better, j, order)
+        table.append(row)
+    return best, err, step, order
+
+
+def ridders_differences(J: Callable, values: np.ndarray, spec: RiddersSpec
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Ridders' derivative of the scalar ``J(values (P,))`` in each parameter: (P,) derivatives, error
+    estimates, steps and orders (``ridders``; first step ``spec.initial_rel_step max(|p_i|, 1e-3)``)."""
+    values = np.asarray(values, float)
+    out = []
+    for i in range(len(values)):
+
+        def along(v, i=i):
+            point = values.copy()
+            point[i] = v
+            return float(J(point))
+
+        h = spec.initial_rel_step * max(abs(float(values[i])), 1e-3)
+        out.append(ridders(along, float(values[i]), h, spec.shrink, spec.rows))
+    return tuple(np.asarray([o[k] for o in out], float) for k in range(4))
+
+
 SIGNIFICANCE_FLOOR = 1e-4
 
 
@@ -293,7 +406,6 @@ def relative_errors(grad: np.ndarray, fd: np.ndarray, values: np.ndarray) -> np.
 
 
 CHECK_TOLERANCE = {"float64": 1e-4, "float32": 5e-2}
-FD_REL_STEP = {"float64": 1e-5, "float32": 1e-2}
 
 
 def run_sensitivity(scenario, names: Sequence[str], spec: MetricSpec, samples: int, check: bool = False,
@@ -302,7 +414,8 @@ def run_sensitivity(scenario, names: Sequence[str], spec: MetricSpec, samples: i
 
     Returns the ``sensitivity.json`` content: metric, value, gradient, normalised sensitivities
     ``(p / J) dJ/dp``, timings (compile and run of the forward pass and of the gradient apart) and,
-    with ``check``, the central finite differences and ``max_relative_error``.
+    with ``check``, Ridders' finite differences (``ridders_differences``: value, error estimate, step and
+    order per parameter) and ``max_relative_error``.
     """
     import time
 
@@ -313,6 +426,7 @@ def run_sensitivity(scenario, names: Sequence[str], spec: MetricSpec, samples: i
     if len(set(keys)) != len(keys):
         raise ConfigError("a parameter is listed twice in --params")
     config = scenario.config
+    check_available(keys, [config])
     params, settings = scenario_model(scenario, mode=config["simulation"]["mode"])
     seed = config["simulation"]["seed"]
     indices = np.arange(samples)
@@ -353,12 +467,18 @@ def run_sensitivity(scenario, names: Sequence[str], spec: MetricSpec, samples: i
         result["non_finite"] = labels
     if check:
         dtype = config["simulation"]["dtype"]
-        fd = finite_differences(forward, vals, FD_REL_STEP[dtype])
+        ridders_spec = RIDDERS[dtype]
+        t0 = time.perf_counter()
+        fd, fd_err, fd_step, fd_order = ridders_differences(forward, vals, ridders_spec)
+        timing["check_run_s"] = time.perf_counter() - t0
         errors = relative_errors(grad, fd, vals)
         result["finite_difference"] = dict(zip(labels, fd.tolist()))
+        result["fd_error_estimate"] = dict(zip(labels, fd_err.tolist()))
+        result["fd_step"] = dict(zip(labels, fd_step.tolist()))
+        result["fd_order"] = dict(zip(labels, fd_order.astype(int).tolist()))
         result["relative_error"] = dict(zip(labels, errors.tolist()))
         result["max_relative_error"] = float(np.max(errors))
         result["check_tolerance"] = CHECK_TOLERANCE[dtype]
-        result["fd_relative_step"] = FD_REL_STEP[dtype]
+        result["fd_method"] = {"method": "ridders", **dataclasses.asdict(ridders_spec)}
     result.update(run_metadata(config))
     return result

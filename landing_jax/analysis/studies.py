@@ -10,6 +10,7 @@ mode); scenarios whose static settings agree share one compiled Jacobian.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from collections.abc import Callable, Sequence
@@ -34,7 +35,32 @@ STUDY_PARAMETERS = (*RPC_GAINS, *sens.RAC_GAINS, *PHYSICAL)
 PHYSICAL_LABELS = {"quadrotor.mass_kg": "mass m1", "quadrotor.inertia_scale": "inertia I1 (scale)",
                    "quadrotor.drag_scale": "drag K_t (scale)", "quadrotor.rot_drag_scale": "rot. drag K_r (scale)",
                    "wind.sigma": "wind sigma", "wind.steady": "steady wind",
-                   "vessel.wave_scale": "deck motion zeta (scale)"}
+                   "vessel.wave_scale": "deck motion zeta (scale)", "vessel.sea_scale": "wave height Hs (scale)"}
+BASELINES = ("pid", "geometric")
+
+
+def study_parameters(study) -> list[str]:
+    """The default parameters of a sensitivity study of ``study``.
+
+    The paper's gains (``STUDY_PARAMETERS``: every RPC and RAC gain and the physical ones) when every
+    scenario flies the paper's controllers; when the scenarios fly one baseline (``controller.approach`` /
+    ``controller.descent`` = ``pid`` or ``geometric``, the same in every scenario), that baseline's scalar
+    gains and the physical ones. Under the spectral sea (every scenario ``vessel.sea_model =
+    "spectrum"``) the deck-motion scale is the wave height's (``vessel.sea_scale``), not Table 2's.
+    """
+    configs = [s.config for s in study.scenarios]
+    used = {c["controller"][phase] for c in configs for phase in ("approach", "descent")}
+    baselines = sorted(used & set(BASELINES))
+    if baselines and (len(used) > 1):
+        raise ConfigError(f"the scenarios fly different controllers ({', '.join(sorted(used))}): "
+                          "list the parameters with --params")
+    physical = list(PHYSICAL)
+    if all(c["vessel"]["sea_model"] == "spectrum" for c in configs):
+        physical[physical.index("vessel.wave_scale")] = "vessel.sea_scale"
+    if baselines:
+        gains = [k for k in sens.PARAMETER_PATHS if k.startswith(f"controller.{baselines[0]}.")]
+        return [*gains, *physical]
+    return [*RPC_GAINS, *sens.RAC_GAINS, *physical]
 
 
 def scenario_groups(scenarios) -> dict[Any, list[tuple[Any, Any]]]:
@@ -70,6 +96,7 @@ def run_sensitivity_study(study, samples: int, names: Sequence[str] = STUDY_PARA
     keys = [sens.resolve(n) for n in names]
     if len(set(keys)) != len(keys):
         raise ConfigError("a parameter is listed twice")
+    sens.check_available(keys, [s.config for s in study.scenarios])
     labels = [sens.short_name(k) for k in keys]
     specs = [sens.MetricSpec(m) for m in metrics]
     dtype = study.scenarios[0].config["simulation"]["dtype"]
@@ -130,20 +157,32 @@ def run_sensitivity_study(study, samples: int, names: Sequence[str] = STUDY_PARA
                 if best_phys not in chosen:
                     chosen.append(best_phys)
             t0 = time.perf_counter()
-            fd = _finite_differences(functools.partial(_metrics_at, fwd_exec, params), vals, chosen,
-                                     sens.FD_REL_STEP[dtype])
+            ridders_spec = sens.RIDDERS[dtype]
+            fd, fd_err, fd_step, fd_order = _ridders(functools.partial(_metrics_at, fwd_exec, params), vals,
+                                                     chosen, ridders_spec)
             check_s = time.perf_counter() - t0
             totals["check_run_s"] += check_s
-            check: dict[str, Any] = {"parameters": [labels[i] for i in chosen], "finite_difference": {},
-                                     "relative_error": {}, "tolerance": sens.CHECK_TOLERANCE[dtype],
-                                     "fd_relative_step": sens.FD_REL_STEP[dtype], "run_s": check_s}
-            worst = 0.0
+            names_checked = [labels[i] for i in chosen]
+            check: dict[str, Any] = {"parameters": names_checked, "finite_difference": {}, "fd_error_estimate": {},
+                                     "fd_step": {}, "fd_order": {}, "relative_error": {},
+                                     "relative_error_estimate": {}, "tolerance": sens.CHECK_TOLERANCE[dtype],
+                                     "fd_method": {"method": "ridders", **dataclasses.asdict(ridders_spec)},
+                                     "evaluations": 2 * ridders_spec.rows * len(chosen), "run_s": check_s}
+            worst = worst_estimate = 0.0
             for m, metric in enumerate(metrics):
                 errors = sens.relative_errors(jac[m, chosen], fd[m], vals[chosen])
-                check["finite_difference"][metric] = dict(zip(check["parameters"], fd[m].tolist()))
-                check["relative_error"][metric] = dict(zip(check["parameters"], errors.tolist()))
+                # the error estimate on the same normalised scale: how far the FD itself may be off
+                estimate = sens.relative_errors(fd[m] + fd_err[m], fd[m], vals[chosen])
+                for key, arr in (("finite_difference", fd[m]), ("fd_error_estimate", fd_err[m]),
+                                 ("fd_step", fd_step[m]), ("relative_error", errors),
+                                 ("relative_error_estimate", estimate)):
+                    check[key][metric] = dict(zip(names_checked, arr.tolist()))
+                check["fd_order"][metric] = dict(zip(names_checked, fd_order[m].astype(int).tolist()))
                 worst = max(worst, float(np.max(errors)) if np.all(np.isfinite(errors)) else np.inf)
+                worst_estimate = max(worst_estimate, float(np.max(estimate))
+                                     if np.all(np.isfinite(estimate)) else np.inf)
             check["max_relative_error"] = worst
+            check["max_relative_error_estimate"] = worst_estimate
             entry["check"] = check
             entry["timing"]["check_run_s"] = check_s
             log(f"  {scenario.name}: {', '.join(f'{m} {v:.4g}' for m, v in zip(metrics, value))}; "
@@ -164,17 +203,37 @@ def _metrics_at(forward, params, values: np.ndarray) -> np.ndarray:
     return np.asarray(forward(params, jnp.asarray(values)), float)
 
 
-def _finite_differences(forward: Callable[[np.ndarray], np.ndarray], values: np.ndarray, chosen: Sequence[int],
-                        rel_step: float) -> np.ndarray:
-    """(M, len(chosen)) central differences of the (M,) metrics, step ``rel_step max(|p|, 1e-3)``."""
+def _ridders(forward: Callable[[np.ndarray], np.ndarray], values: np.ndarray, chosen: Sequence[int],
+             spec: sens.RiddersSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Ridders' derivatives (``sensitivity.ridders``) of the (M,) metrics in each chosen parameter, from one
+    tableau of evaluations per parameter: (derivative, error estimate, step, order), each (M, len(chosen))."""
     out = []
     for i in chosen:
-        h = rel_step * max(abs(float(values[i])), 1e-3)
-        up, down = values.copy(), values.copy()
-        up[i] += h
-        down[i] -= h
-        out.append((forward(up) - forward(down)) / (2 * h))
-    return np.stack(out, axis=1)
+
+        def along(v, i=i):
+            point = values.copy()
+            point[i] = v
+            return forward(point)
+
+        h = spec.initial_rel_step * max(abs(float(values[i])), 1e-3)
+        out.append(sens.ridders(along, float(values[i]), h, spec.shrink, spec.rows))
+    return tuple(np.stack([o[k] for o in out], axis=1) for k in range(4))
+
+
+def _check_sentence(check: dict[str, Any], dtype: str) -> str:
+    method = check.get("fd_method")
+    if not method:
+        return (f"Central differences in {dtype} (relative step {check.get('fd_relative_step', float('nan')):g}) "
+                "of every metric for the most influential parameters of each scenario and the most influential "
+                "physical one; the error is on the normalised scale (`sensitivity.relative_errors`).")
+    smallest = method["initial_rel_step"] / method["shrink"] ** (method["rows"] - 1)
+    return (f"Ridders' extrapolation of central differences in {dtype} (Numerical Recipes 3rd ed. section 5.7; "
+            f"{method['rows']} steps from {method['initial_rel_step']:g} max(|p|, 1e-3), each 1/{method['shrink']:g} "
+            f"of the last, down to {smallest:.2g} relative; the entry with the smallest error estimate of the "
+            "whole tableau) of every metric for the most influential parameters of each scenario and the most "
+            "influential physical one. Errors are on the normalised scale (`sensitivity.relative_errors`): the "
+            "gradient against the FD, and the FD's own error estimate (the check compares the first with the "
+            "tolerance).")
 
 
 def _label(name: str) -> str:
@@ -202,15 +261,29 @@ def sensitivity_markdown(result: dict[str, Any], command: str) -> str:
     checked = [s for s in scen if "check" in result["scenarios"][s]]
     if checked:
         lines += ["## Finite-difference check", "",
-                  f"Central differences in {result['dtype']} (relative step "
-                  f"{result['scenarios'][checked[0]]['check']['fd_relative_step']:g}) of every metric for the "
-                  "most influential parameters of each scenario and the most influential physical one; the "
-                  "error is on the normalised scale (`sensitivity.relative_errors`).", "",
-                  "| scenario | parameters checked | max relative error | tolerance |", "| --- | --- | --- | --- |"]
+                  _check_sentence(result["scenarios"][checked[0]]["check"], result["dtype"]), "",
+                  "| scenario | parameters checked | max relative error | max FD error estimate | tolerance |",
+                  "| --- | --- | --- | --- | --- |"]
     for s in checked:
         c = result["scenarios"][s]["check"]
         lines.append(f"| `{s}` | {', '.join(_label(p) for p in c['parameters'])} | {c['max_relative_error']:.1e} "
-                     f"| {c['tolerance']:.0e} |")
+                     f"| {c.get('max_relative_error_estimate', float('nan')):.1e} | {c['tolerance']:.0e} |")
+    if checked:
+        lines += ["", "Per check (normalised scale; FD = Ridders' estimate, err = its error estimate, h = the "
+                  "smallest step of the tableau entry chosen, order = its extrapolation order):", "",
+                  "| scenario | metric | parameter | gradient | FD | err | h | order | relative error |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for s in checked:
+            c = result["scenarios"][s]["check"]
+            grads = result["scenarios"][s]["gradient"]
+            for metric in result["metrics"]:
+                for p in c["parameters"]:
+                    lines.append(f"| `{s}` | {metric} | {_label(p)} | {grads[metric][p]:.7g} | "
+                                 f"{c['finite_difference'][metric][p]:.7g} | "
+                                 f"{c.get('fd_error_estimate', {}).get(metric, {}).get(p, float('nan')):.1e} | "
+                                 f"{c.get('fd_step', {}).get(metric, {}).get(p, float('nan')):.2e} | "
+                                 f"{c.get('fd_order', {}).get(metric, {}).get(p, '')} | "
+                                 f"{c['relative_error'][metric][p]:.1e} |")
     t = result["timing"]
     lines += ["", f"Timing: Jacobian compile {t['compile_s']:.1f} s and run {t['run_s']:.1f} s; check forward "
               f"compile {t['check_compile_s']:.1f} s and run {t['check_run_s']:.1f} s "
@@ -327,7 +400,8 @@ def tuning_markdown(report: dict[str, Any], command: str) -> str:
     lines = ["# Tuning study", "", f"Generated by `{command}`.", "",
              f"Gains {', '.join(f'`{n}`' for n in t['parameters'])} tuned for `{t['metric']}` "
              f"(R = {t['metric_spec']['radius_m']} m, v_ref = {t['metric_spec']['speed_ref_mps']} m/s, speed weight "
-             f"{t['metric_spec']['speed_weight']}) over the scenarios {', '.join(f'`{s}`' for s in t['scenarios'])} "
+             f"{t['metric_spec']['speed_weight']}{_attitude_note(t['metric_spec'])}) over the scenarios "
+             f"{', '.join(f'`{s}`' for s in t['scenarios'])} "
              f"together (weights {', '.join(f'{s} {w:g}' for s, w in t['weights'].items())}), on {t['train_samples']} "
              f"training samples (global indices from {t['train_indices_from']:,}, disjoint from the evaluation's), "
              f"{len(t['history']) - 1} Adam steps in log-gain (learning rate {t['learning_rate']}) projected onto "
@@ -362,6 +436,13 @@ def tuning_markdown(report: dict[str, Any], command: str) -> str:
               f"tuning {t['timing']['tune_s']:.0f} s for {t['timing']['evaluations']} objective evaluations; "
               f"evaluation sweeps {tm['evaluation_s']:.0f} s (compile {tm['evaluation_compile_s']:.0f} s).", ""]
     return "\n".join(lines)
+
+
+def _attitude_note(spec: dict[str, Any]) -> str:
+    if not spec.get("attitude_weight"):
+        return ""
+    return (f", attitude weight {spec['attitude_weight']} at a_ref = "
+            f"{np.degrees(spec['attitude_ref_rad']):.3g} deg")
 
 
 def _ci(cell: dict[str, Any], signed: bool = False) -> str:

@@ -351,7 +351,9 @@ def run_tuning(scenarios, names: Sequence[str], spec, train_samples: int, test_s
     result.update({
         "scenarios": [s.name for s in scenarios], "weights": {s.name: weights.get(s.name, 1.0) for s in scenarios},
         "metric": spec.name, "metric_spec": {"radius_m": spec.radius, "speed_ref_mps": spec.speed_ref,
-                                             "speed_weight": spec.speed_weight},
+                                             "speed_weight": spec.speed_weight,
+                                             "attitude_ref_rad": spec.attitude_ref,
+                                             "attitude_weight": spec.attitude_weight},
         "mode": mode, "parameters": dict(zip(labels, keys)), "learning_rate": learning_rate,
         "initial": dict(zip(labels, start.tolist())), "tuned": best,
         "tuned_gains": {k: float(best[n]) for k, n in zip(keys, labels)},
