@@ -222,3 +222,18 @@ def test_committed_tuned_study_is_the_paper_study_with_stable_tuned_gains():
         assert a.config == b.config, a.name  # only the tuned gains differ
     assert report["tuning"]["best"]["objective"] <= report["tuning"]["history"][0]["objective"]
     assert all(c["passed"] for c in report["checks"]), report["checks"]
+
+
+def test_paired_comparison_reports_the_relative_attitude():
+    rng = np.random.default_rng(2)
+    m = 300
+    tilt, yaw = rng.uniform(0.0, 0.05, m), rng.normal(0.0, 0.1, m)
+    before = dict(_table("s", rng.uniform(0.05, 0.2, m), rng.uniform(0.2, 0.4, m)), rel_tilt=tilt, rel_yaw=yaw)
+    after = dict(before, rel_tilt=2 * tilt, rel_yaw=yaw + 2 * np.pi)  # the same yaw one turn on: wrapped
+    cmp = studies.compare_sweeps(before, after, ["s"], seed=1)["s"]
+    assert cmp["tilt_median"]["before"]["value"] == pytest.approx(np.degrees(np.median(tilt)))
+    assert cmp["tilt_p95"]["after"]["value"] == pytest.approx(np.degrees(np.percentile(2 * tilt, 95)))
+    assert cmp["yaw_abs_median"]["after"]["value"] == pytest.approx(np.degrees(np.median(np.abs(yaw))))
+    assert cmp["yaw_abs_median"]["difference"]["value"] == pytest.approx(0.0, abs=1e-9)
+    no_attitude = studies.compare_sweeps(_table("s", tilt, tilt), _table("s", tilt, tilt), ["s"])["s"]
+    assert np.isnan(no_attitude["tilt_median"]["before"]["value"])  # a table without the columns

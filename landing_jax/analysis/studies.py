@@ -302,29 +302,47 @@ def _cell(value) -> str:
 # ---------------------------------------------------------------------------------------------------
 # Tuning study: before/after comparison of two sweeps on the same samples (common random numbers)
 
-COMPARED = ("r50", "r95", "within_0.2", "within_0.45", "speed_mean", "speed_median")
+COMPARED = ("r50", "r95", "within_0.2", "within_0.45", "speed_mean", "speed_median", "tilt_median", "tilt_p95",
+            "yaw_abs_median")
 COMPARED_UNITS = {"r50": "m", "r95": "m", "within_0.2": "", "within_0.45": "", "speed_mean": "m/s",
-                  "speed_median": "m/s"}
+                  "speed_median": "m/s", "tilt_median": "deg", "tilt_p95": "deg", "yaw_abs_median": "deg"}
 BOOTSTRAP_RESAMPLES = 2000
 
 
 def _paired_columns(landings: dict[str, np.ndarray], scenario: str) -> tuple[np.ndarray, np.ndarray]:
-    """(samples (m,), values (m, 2)) of one scenario: [radius (inf if not landed), touchdown speed (nan)]."""
+    """(samples (m,), values (m, 4)) of one scenario: [radius m (inf if not landed), touchdown speed m/s,
+    drone-deck tilt deg, |relative yaw| deg wrapped to [0, 180] (nan if not landed, or if the table has no
+    such column)]."""
     rows = landings["scenario"] == scenario
     order = np.argsort(landings["sample"][rows])
     landed = (landings["status"][rows] == "landed")[order]
+    m = int(rows.sum())
+
+    def column(name):
+        if name not in landings:
+            return np.full(m, np.nan)
+        return np.where(landed, landings[name][rows][order], np.nan)
+
     radius = np.where(landed, landings["radius"][rows][order], np.inf)
-    speed = np.where(landed, landings["touchdown_speed"][rows][order], np.nan)
-    return landings["sample"][rows][order], np.stack([radius, speed], axis=-1)
+    yaw = column("rel_yaw")
+    yaw = np.degrees(np.abs(np.arctan2(np.sin(yaw), np.cos(yaw))))
+    return landings["sample"][rows][order], np.stack(
+        [radius, column("touchdown_speed"), np.degrees(column("rel_tilt")), yaw], axis=-1)
 
 
 def _compared_stats(v: np.ndarray) -> dict[str, np.ndarray]:
-    """The compared statistics of (..., m, 2) per-sample [radius, speed] values, over the sample axis."""
-    radius, speed = v[..., 0], v[..., 1]
-    with np.errstate(invalid="ignore"):
+    """The compared statistics of (..., m, 4) per-sample [radius, speed, tilt, |yaw|] values, over the
+    sample axis."""
+    radius, speed, tilt, yaw = v[..., 0], v[..., 1], v[..., 2], v[..., 3]
+    import warnings
+
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns (no attitude) give NaN
         return {"r50": np.percentile(radius, 50, axis=-1), "r95": np.percentile(radius, 95, axis=-1),
                 "within_0.2": np.mean(radius <= 0.2, axis=-1), "within_0.45": np.mean(radius <= 0.45, axis=-1),
-                "speed_mean": np.nanmean(speed, axis=-1), "speed_median": np.nanmedian(speed, axis=-1)}
+                "speed_mean": np.nanmean(speed, axis=-1), "speed_median": np.nanmedian(speed, axis=-1),
+                "tilt_median": np.nanmedian(tilt, axis=-1), "tilt_p95": np.nanpercentile(tilt, 95, axis=-1),
+                "yaw_abs_median": np.nanmedian(yaw, axis=-1)}
 
 
 def compare_sweeps(before: dict[str, np.ndarray], after: dict[str, np.ndarray], scenarios: Sequence[str],
