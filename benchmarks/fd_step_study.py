@@ -1,8 +1,9 @@
 """Finite differences of the sensitivity study's metrics at a sequence of steps, for one scenario.
 
-Where `landing-jax sensitivity-study`'s check at relative step 1e-5 disagrees with the gradient, this shows
-whether the gradient is wrong (the differences converge elsewhere as the step shrinks) or the step is too
-coarse for the metric's curvature (they converge to the gradient). Usage, from the repository root:
+Where a finite-difference check at a fixed step disagrees with the gradient (the 1e-5 relative step that
+`landing-jax sensitivity-study` used before its check became Ridders' extrapolation, `sensitivity.ridders`),
+this shows whether the gradient is wrong (the differences converge elsewhere as the step shrinks) or the
+step is too coarse for the metric (they converge to the gradient). Usage, from the repository root:
 
     python benchmarks/fd_step_study.py [SCENARIO] [SAMPLES]   # default w2_ss2 32
 
