@@ -201,12 +201,14 @@ def test_bad_study_and_tune_options(args, message):
     assert "Traceback" not in result.output
 
 
-def test_committed_tuned_study_is_the_paper_study_with_stable_tuned_gains():
+@pytest.mark.parametrize("tuned_file, report_dir", [("fig8_tuned.toml", "tuning"),
+                                                    ("fig8_tuned_attitude.toml", "tuning_attitude")])
+def test_committed_tuned_study_is_the_paper_study_with_stable_tuned_gains(tuned_file, report_dir):
     from landing_jax.config import stability_violations
 
     root = Path(__file__).resolve().parents[1]
-    tuned, paper = load_study(root / "configs/tuned/fig8_tuned.toml"), load_study(None)
-    report = json.loads((root / "docs/studies/tuning/tuning_study.json").read_text())
+    tuned, paper = load_study(root / "configs/tuned" / tuned_file), load_study(None)
+    report = json.loads((root / "docs/studies" / report_dir / "tuning_study.json").read_text())
     gains = report["tuning"]["tuned_gains"]
     assert [s.name for s in tuned.scenarios] == [s.name for s in paper.scenarios]
     assert (tuned.samples, tuned.seed) == (paper.samples, paper.seed)
