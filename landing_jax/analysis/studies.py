@@ -491,9 +491,11 @@ def run_tuning_study(study_path, names: Sequence[str], spec, train_samples: int,
     tuning = run_tuning(scenarios, names, spec, train_samples, 0, steps, learning_rate, weights=weights, log=log)
     tuning.pop("tuned_config")
     source = "the built-in paper study (configs/paper/fig8.toml)" if study_path is None else str(study_path)
-    header = (f"{source} with gains tuned by `landing-jax tuning-study` for {spec.name} over all its scenarios\n"
-              f"({train_samples} training samples from index {tuning['train_indices_from']}, {steps} Adam steps); "
-              "see docs/studies/tuning/.\n"
+    attitude = (f" (attitude weight {spec.attitude_weight:g}, a_ref {np.degrees(spec.attitude_ref):.3g} deg)"
+                if spec.attitude_weight else "")
+    header = (f"{source} with gains tuned by `landing-jax tuning-study` for {spec.name}{attitude} over all its "
+              f"scenarios\n({train_samples} training samples from index {tuning['train_indices_from']}, {steps} Adam "
+              f"steps); see {Path(out).as_posix()}/.\n"
               "Tuned: " + ", ".join(f"{n} {tuning['initial'][n]:.4g} -> {tuning['tuned'][n]:.4g}"
                                     for n in tuning['parameters']))
     tuned_path.parent.mkdir(parents=True, exist_ok=True)
