@@ -450,7 +450,8 @@ def sensitivity(
         line = f"  {name:12s} p = {result['parameter_values'][name]:<10.4g} dJ/dp = {g: .4e}  " \
                f"(p/J) dJ/dp = {result['normalised'][name]: .4f}"
         if check:
-            line += f"  FD = {result['finite_difference'][name]: .4e}  rel. err = {result['relative_error'][name]:.1e}"
+            line += (f"  FD = {result['finite_difference'][name]: .4e} +- {result['fd_error_estimate'][name]:.1e} "
+                     f"(h = {result['fd_step'][name]:.2e})  rel. err = {result['relative_error'][name]:.1e}")
         typer.echo(line)
     t = result["timing"]
     typer.echo(f"forward: compile {t['forward_compile_s']:.1f} s, run {t['forward_run_s']:.2f} s; gradient: "
