@@ -648,23 +648,34 @@ def materialize(tree: Any, false: Array) -> Any:
 # batch 4096 on 2 host devices; README, Performance). The option keeps them XLA loops; results are
 # bit for bit those of the YNNPACK program (``x + 0`` is exact either way).
 _XLA_CPU_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
+# Float64 programs also ask LLVM for 512-bit vectors (8 lanes instead of 4 on AVX-512; a CPU without
+# AVX-512 ignores it): 1.18x on the float64 mission step back to back (README, Performance; issue 16).
+# Float32 programs keep the default, so their results stay those measured and recorded (bit for bit).
+_XLA_CPU_FLOAT64_OPTIONS = {"xla_cpu_prefer_vector_width": "512"}
 
 
-@functools.lru_cache(maxsize=4)
-def compiler_options(platform: str | None = None) -> dict[str, str]:
+@functools.lru_cache(maxsize=8)
+def compiler_options(platform: str | None = None, dtype: str | None = None) -> dict[str, str]:
     """XLA compiler options for every program that runs the closed loop (``jax.jit(..., compiler_options=)``).
 
-    On the CPU backend: YNNPACK fusion off (see ``_XLA_CPU_OPTIONS``). Elsewhere, or with a jaxlib that
-    does not know the option, ``{}``.
+    On the CPU backend: YNNPACK fusion off (see ``_XLA_CPU_OPTIONS``), and with ``dtype="float64"`` (the
+    run's ``Settings.dtype``) 512-bit vectors (``_XLA_CPU_FLOAT64_OPTIONS``). Elsewhere, or with a jaxlib
+    that does not know an option, without it.
     """
     platform = platform or jax.default_backend()
     if platform != "cpu":
         return {}
-    try:  # a jaxlib without the option refuses it: "No such compile option"
-        jax.jit(lambda x: x + 1).lower(jnp.zeros((), jnp.float32)).compile(compiler_options=_XLA_CPU_OPTIONS)
-    except (jax.errors.JaxRuntimeError, ValueError):
-        return {}
-    return dict(_XLA_CPU_OPTIONS)
+    wanted = dict(_XLA_CPU_OPTIONS)
+    if dtype == "float64":
+        wanted.update(_XLA_CPU_FLOAT64_OPTIONS)
+    options = {}
+    for name, value in wanted.items():
+        try:  # a jaxlib without the option refuses it: "No such compile option"
+            jax.jit(lambda x: x + 1).lower(jnp.zeros((), jnp.float32)).compile(compiler_options={name: value})
+        except (jax.errors.JaxRuntimeError, ValueError):
+            continue
+        options[name] = value
+    return options
 
 
 def _is_diverged(y: LoopState) -> Array:

@@ -32,7 +32,7 @@ from landing_jax.provenance import atomic_write, atomic_write_json, run_metadata
 @functools.lru_cache(maxsize=8)
 def _compiled_rollout(settings: Settings):
     return jax.jit(lambda params, seed, index: rollout(params, settings, seed, index, record=True),
-                   compiler_options=compiler_options())
+                   compiler_options=compiler_options(None, settings.dtype))
 
 
 def run_trajectory(params: Params, settings: Settings, seed: int, index: int = 0) -> tuple[Outcome, Any]:

@@ -1,4 +1,4 @@
-"""The structure-of-arrays vectors and the float32 polynomial transcendentals (physics/vec3.py)."""
+"""The structure-of-arrays vectors and the float32 / float64 polynomial transcendentals (physics/vec3.py)."""
 
 import jax
 import jax.numpy as jnp
@@ -33,11 +33,44 @@ def test_polynomial_derivatives_are_the_exact_formulas():
                                rtol=1e-6)
 
 
-def test_float64_uses_xla_functions_exactly():
-    x = jnp.linspace(-3.0, 3.0, 11, dtype=jnp.float64)
-    s, c = v3.sincos(x)
-    assert np.array_equal(np.asarray(s), np.asarray(jnp.sin(x)))
-    assert np.array_equal(np.asarray(c), np.asarray(jnp.cos(x)))
+def _ulps(got, want):
+    """|got - want| in units of the last place of ``want`` (of 2^-53 at least, for results near 0)."""
+    got, want = np.asarray(got, np.float64), np.asarray(want, np.float64)
+    return np.abs(got - want) / np.spacing(np.maximum(np.abs(want), 2.0**-53))
+
+
+def test_float64_sincos_and_arcsin_polynomials_match_numpy_to_the_last_bits():
+    """The float64 kernels (fdlibm's, branch-free) against numpy's (glibc) sin/cos/arcsin: <= 1 ulp up to
+    1e3 rad, <= 2 ulp up to 1e8 rad; near multiples of pi/2 the three-part reduction errs by < 1e-25 absolute."""
+    rng = np.random.default_rng(1)
+    f = jax.jit(v3.sincos)
+    for hi, bound in ((1e3, 1.0), (1e8, 2.0)):
+        x = rng.uniform(-hi, hi, 200_000)
+        x[:5] = [0.0, -0.0, np.pi / 4, -3 * np.pi / 4, 1e-300]
+        s, c = f(jnp.asarray(x, jnp.float64))
+        assert s.dtype == jnp.float64
+        assert _ulps(s, np.sin(x)).max() <= bound and _ulps(c, np.cos(x)).max() <= bound, hi
+    k = np.arange(-100_000, 100_000) * (np.pi / 2)
+    s, c = f(jnp.asarray(k))
+    assert np.abs(np.asarray(s) - np.sin(k)).max() < 1e-25 and np.abs(np.asarray(c) - np.cos(k)).max() < 1e-25
+    s, c = f(jnp.asarray([np.nan, np.inf, -np.inf]))
+    assert np.isnan(np.asarray(s)).all() and np.isnan(np.asarray(c)).all()
+    u = np.concatenate([np.linspace(-1.0, 1.0, 200_001), rng.uniform(-1, 1, 100_000),
+                        [0.5, np.nextafter(0.5, 0), 0.975, np.nextafter(0.975, 0), 1e-300]])
+    a = jax.jit(v3.arcsin)(jnp.asarray(u))
+    assert _ulps(a, np.arcsin(u)).max() <= 1.0
+    assert float(v3.arcsin(jnp.float64(-1.0))) == -np.pi / 2
+    x = jnp.linspace(-7.0, 7.0, 101, dtype=jnp.float64)
+    np.testing.assert_allclose(jax.vmap(jax.grad(v3.sin))(x), np.cos(np.asarray(x)), rtol=0, atol=4e-16)
+    u = jnp.linspace(-0.95, 0.95, 51, dtype=jnp.float64)
+    np.testing.assert_allclose(jax.vmap(jax.grad(v3.arcsin))(u), 1 / np.sqrt(1 - np.asarray(u) ** 2), rtol=1e-15)
+
+
+def test_float64_polynomials_vectorise_and_replace_the_library_calls():
+    """No sine/cosine/atan2 (XLA's float64 asin) instruction is left in a compiled float64 sincos/arcsin."""
+    x = jnp.zeros((64,), jnp.float64)
+    hlo = jax.jit(lambda x: (v3.sincos(x), v3.arcsin(x))).lower(x).compile().as_text()
+    assert not any(f" {op}(" in hlo for op in ("sine", "cosine", "atan2")), hlo
 
 
 def test_vec3_arithmetic_matches_numpy_with_arrays_and_scalars():

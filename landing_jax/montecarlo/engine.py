@@ -141,7 +141,7 @@ def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, flo
     fn = jax.jit(compiled_batch(settings, tuple(devices)), out_shardings=split)
     compiled = fn.lower(abstract, jax.ShapeDtypeStruct((), jnp.uint32, sharding=replicated),
                         jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=split)).compile(
-                            compiler_options=compiler_options(devices[0].platform))
+                            compiler_options=compiler_options(devices[0].platform, settings.dtype))
     _EXECUTABLES[key] = compiled
     return compiled, time.perf_counter() - t0
 

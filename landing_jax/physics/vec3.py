@@ -10,7 +10,7 @@ the mission step went from ~0.43 to ~1.2-1.4 M trajectory-steps/s on 2 cores; se
 ``Vec3`` supports ``+ - * /`` and unary minus component-wise with scalars, other ``Vec3`` and (3,)
 arrays (parameters such as ``inertia``); ``np.asarray(v)`` gives the (3,) array. ``Mat3`` holds three
 row ``Vec3``; ``m @ v`` is the matrix-vector product. Float32 sines, cosines and arcsines use
-vectorisable polynomials (:func:`sincos`, :func:`arcsin`); float64 uses XLA's own functions.
+vectorisable polynomials (:func:`sincos`, :func:`arcsin`), in float32 and in float64.
 """
 
 from __future__ import annotations
@@ -219,11 +219,101 @@ def _sincos32_jvp(primals, tangents):
     return (s, c), (c * dx, -s * dx)
 
 
+# ---------------------------------------------------------------------------------------------------
+# Float64 transcendentals as polynomials, for the same reason (issue 16: in float64 `perf` put ~25 % of a
+# mission step in glibc's scalar `sin`/`cos`/`atan2`; XLA lowers float64 `asin` to `atan2`). The kernels
+# are fdlibm's (Sun Microsystems, 1993; the code of FreeBSD's msun `k_sin.c`, `k_cos.c`, `e_rem_pio2.c`'s
+# medium case, `e_asin.c`) written branch-free for a fused loop. Errors against numpy (tested): sin/cos
+# <= 1 ulp of max(|f|, 2^-53) ... for |x| <= 1e5 rad, arcsin <= 1 ulp on [-1, 1].
+
+FLOAT64_POLY = True  # False: XLA's float64 sin/cos/asin (kept for the back-to-back benchmark only)
+
+# pi/2 in three 33-bit parts (fdlibm's pio2_1, pio2_2, pio2_3): k * part is exact for |k| < 2^20.
+_PIO2_1, _PIO2_2, _PIO2_3 = 1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624871116645580e-21
+_SIN64 = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+          2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)  # k_sin.c S1-S6
+_COS64 = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+          -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)  # k_cos.c C1-C6
+_ASIN_P64 = (1.66666666666666657415e-01, -3.25565818622400915405e-01, 2.01212532134862925881e-01,
+             -4.00555345006794114027e-02, 7.91534994289814532176e-04, 3.47933107596021167570e-05)  # e_asin.c pS
+_ASIN_Q64 = (-2.40339491173441421878e+00, 2.02094576023350569471e+00, -6.88283971605453293030e-01,
+             7.70381505559019352791e-02)  # e_asin.c qS1-qS4
+_PIO2_HI64, _PIO2_LO64, _PIO4_HI64 = 1.57079632679489655800e+00, 6.12323399573676603587e-17, 7.85398163397448278999e-01
+
+
+def _is_float64(x: Any) -> bool:
+    return FLOAT64_POLY and jnp.result_type(x) == jnp.float64
+
+
+def _horner(z: Array, coeffs: tuple[float, ...]) -> Array:
+    """``coeffs[0] + z * (coeffs[1] + z * (...))``."""
+    p = coeffs[-1]
+    for c in coeffs[-2::-1]:
+        p = p * z + c
+    return p
+
+
+@jax.custom_jvp
+def _sincos64(x: Array) -> tuple[Array, Array]:
+    k = jnp.floor(x * (2.0 / np.pi) + 0.5)  # nearest multiple of pi/2 (e_rem_pio2.c, medium case)
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3  # |r| <= pi/4 (+ round-off)
+    z = r * r
+    s = r + (r * z) * _horner(z, _SIN64)  # k_sin.c with a zero tail
+    hz = 0.5 * z
+    w = 1.0 - hz
+    c = w + (((1.0 - w) - hz) + (z * z) * _horner(z, _COS64))  # k_cos.c with a zero tail
+    quadrant = k.astype(jnp.int64) & 3
+    swap = (quadrant & 1) == 1
+    sin_abs, cos_abs = jnp.where(swap, c, s), jnp.where(swap, s, c)
+    sin = jnp.where(quadrant >= 2, -sin_abs, sin_abs)
+    cos = jnp.where((quadrant == 1) | (quadrant == 2), -cos_abs, cos_abs)
+    return sin, cos
+
+
+@_sincos64.defjvp
+def _sincos64_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    s, c = _sincos64(x)
+    return (s, c), (c * dx, -s * dx)
+
+
+@jax.custom_jvp
+def _arcsin64(x: Array) -> Array:
+    a = jnp.abs(x)
+    large = a >= 0.5
+    t = jnp.where(large, 0.5 * (1.0 - a), a * a)
+    ratio = t * _horner(t, _ASIN_P64) / (1.0 + t * _horner(t, _ASIN_Q64))  # R(t) of e_asin.c
+    small = a + a * ratio  # |x| < 0.5
+    s = jnp.sqrt(t)
+    near_one = _PIO2_HI64 - (2.0 * (s + s * ratio) - _PIO2_LO64)  # |x| >= 0.975
+    # 0.5 <= |x| < 0.975: s = w + c with w the high 32 bits of s (exact square), as e_asin.c
+    w = jax.lax.bitcast_convert_type(
+        jax.lax.bitcast_convert_type(s, jnp.uint64) & np.uint64(0xFFFFFFFF00000000), jnp.float64)
+    c = (t - w * w) / (s + w)
+    p = 2.0 * s * ratio - (_PIO2_LO64 - 2.0 * c)
+    q = _PIO4_HI64 - 2.0 * w
+    middle = _PIO4_HI64 - (p - q)
+    y = jnp.where(large, jnp.where(a >= 0.975, near_one, middle), small)
+    return jnp.where(x < 0, -y, y)
+
+
+@_arcsin64.defjvp
+def _arcsin64_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    return _arcsin64(x), dx / jnp.sqrt(1.0 - x * x)
+
+
 def sincos(x: Any) -> tuple[Any, Any]:
-    """``(sin x, cos x)``: the one place the models take sines and cosines (x in rad)."""
+    """``(sin x, cos x)``: the one place the models take sines and cosines (x in rad).
+
+    Float32 and float64 use the vectorisable polynomials above (float64: accurate to 1 ulp for
+    |x| <= 1e5 rad, degrading slowly beyond); other dtypes XLA's functions.
+    """
     x = jnp.asarray(x)
     if _is_float32(x):
         return _sincos32(x)
+    if _is_float64(x):
+        return _sincos64(x)
     return jnp.sin(x), jnp.cos(x)
 
 
@@ -260,4 +350,6 @@ def _arcsin32_jvp(primals, tangents):
 def arcsin(x: Any) -> Any:
     """``arcsin x`` for |x| <= 1 (rad)."""
     x = jnp.asarray(x)
-    return _arcsin32(x) if _is_float32(x) else jnp.arcsin(x)
+    if _is_float32(x):
+        return _arcsin32(x)
+    return _arcsin64(x) if _is_float64(x) else jnp.arcsin(x)

@@ -1,0 +1,115 @@
+"""Back-to-back timing of the engine's float64 path against the Numba baseline (issue 16, item 2).
+
+``python benchmarks/f64_ab.py [--batch 2048] [--steps 400] [--rounds 5] [--variants base,poly] [--no-numba]``
+
+One process: every engine variant is compiled first (AOT, as ``landing-jax bench``: ``engine.executable``),
+the Numba kernel too, then ``rounds`` rounds of alternating timings (engine variants, then Numba), so every
+ratio compares timings taken minutes apart at most, under the same load. A variant is a value of
+``landing_jax.physics.vec3.FLOAT64_POLY`` (``base``: XLA's float64 functions, ``poly``: the polynomials),
+optionally with ``+flag`` suffixes that add XLA compile options (``EXTRA_OPTIONS``), e.g. ``poly+w512``.
+Prints each timing, best and median rates (trajectory-steps per second) and the ratios, plus the load average.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # this checkout's package
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+
+
+# variant suffixes: "+w512" etc. add an XLA compile option to the engine's executable
+EXTRA_OPTIONS = {
+    "w512": ("xla_cpu_prefer_vector_width", "512"),
+    "fast": ("xla_cpu_enable_fast_math", "true"),
+}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--batch", type=int, default=2048)
+    ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--dtype", default="float64")
+    ap.add_argument("--variants", default="base,poly")
+    ap.add_argument("--no-numba", action="store_true")
+    a = ap.parse_args(argv)
+
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from landing_jax import bench
+    from landing_jax.montecarlo import engine
+    from landing_jax.physics import vec3
+
+    params, settings = bench._model(a.dtype)
+    fixed = bench._with_time_limit(params, a.steps * settings.dt)
+    idx = np.arange(a.batch, dtype=np.int32)
+    size = engine.padded_size(a.batch)
+    exes = {}
+    base_options = engine.compiler_options
+    for v in a.variants.split(","):
+        name, *flags = v.split("+")
+        vec3.FLOAT64_POLY = name == "poly"
+        extra = dict(EXTRA_OPTIONS[f] for f in flags)
+        engine.compiler_options = lambda platform=None, extra=extra: {**base_options(platform), **extra}
+        engine._EXECUTABLES.clear()
+        engine.compiled_batch.cache_clear()
+        jax.clear_caches()  # inner jitted functions keep their traces otherwise (the flag is read at trace time)
+        exe, cs = engine.executable(fixed, settings, size)
+        hlo = exe.as_text()
+        calls = {op: hlo.count(f" {op}(") for op in ("sine", "cosine", "atan2")}
+        print(f"variant {v}: optimised HLO calls {calls}", flush=True)
+        exes[v] = exe
+        print(f"compile {v}: {cs:.1f} s", flush=True)
+    split = engine.sample_shardings(size)[1]
+    didx = jax.device_put(idx, split)
+    seed = jnp.asarray(bench.SEED, jnp.uint32)
+
+    def run_engine(v):
+        t0 = time.perf_counter()
+        out = exes[v](fixed, seed, didx)
+        out = jax.device_get(out)
+        return time.perf_counter() - t0, out
+
+    outs = {}
+    for v in exes:  # warm-up, and the results for a cross-check
+        outs[v] = run_engine(v)[1]
+    if len(outs) > 1:
+        ref = outs[next(iter(outs))]
+        for v, o in outs.items():
+            d = max(float(np.nanmax(np.abs(np.asarray(x, float) - np.asarray(y, float)), initial=0.0))
+                    for x, y in zip(jax.tree_util.tree_leaves(ref), jax.tree_util.tree_leaves(o)))
+            print(f"max |{v} - first| over outcome leaves: {d:.3g}")
+    if not a.no_numba:
+        from landing_jax.baselines import numba_loop as nbl
+        _, info = nbl.simulate(params, settings, bench.SEED, idx, n_steps=a.steps)
+        print(f"numba compile {info['compile_s']:.1f} s, threads {info['threads']}", flush=True)
+    times = {v: [] for v in exes}
+    if not a.no_numba:
+        times["numba"] = []
+    for r in range(a.rounds):
+        for v in exes:
+            times[v].append(run_engine(v)[0])
+        if not a.no_numba:
+            times["numba"].append(nbl.simulate(params, settings, bench.SEED, idx, n_steps=a.steps)[1]["run_s"])
+        print(f"round {r}: " + " ".join(f"{k} {t[-1]:.3f}s" for k, t in times.items())
+              + f" load {os.getloadavg()[0]:.2f}", flush=True)
+    work = a.batch * a.steps
+    rates = {k: (work / min(t), work / float(np.median(t))) for k, t in times.items()}
+    for k, (best, med) in rates.items():
+        print(f"{k:8s} {a.dtype} batch {a.batch} x {a.steps}: best {best:.3g} median {med:.3g} traj-steps/s")
+    if "numba" in rates:
+        for k in exes:
+            print(f"{k} / numba: best {rates[k][0] / rates['numba'][0]:.2f} median "
+                  f"{rates[k][1] / rates['numba'][1]:.2f}")
+    print(f"load average {os.getloadavg()}")
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
