@@ -6,7 +6,8 @@ One process: every engine variant is compiled first (AOT, as ``landing-jax bench
 the Numba kernel too, then ``rounds`` rounds of alternating timings (engine variants, then Numba), so every
 ratio compares timings taken minutes apart at most, under the same load. A variant is a value of
 ``landing_jax.physics.vec3.FLOAT64_POLY`` (``base``: XLA's float64 functions, ``poly``: the polynomials),
-optionally with ``+flag`` suffixes that add XLA compile options (``EXTRA_OPTIONS``), e.g. ``poly+w512``.
+optionally with ``+flag`` suffixes that add XLA compile options (``EXTRA_OPTIONS``): ``poly+w512`` is what
+the engine now compiles for float64, ``base`` what it compiled before (issue 16).
 Prints each timing, best and median rates (trajectory-steps per second) and the ratios, plus the load average.
 """
 
@@ -55,8 +56,8 @@ def main(argv=None) -> None:
     for v in a.variants.split(","):
         name, *flags = v.split("+")
         vec3.FLOAT64_POLY = name == "poly"
-        extra = dict(EXTRA_OPTIONS[f] for f in flags)
-        engine.compiler_options = lambda platform=None, extra=extra: {**base_options(platform), **extra}
+        extra = dict(EXTRA_OPTIONS[f] for f in flags)  # "w512": what compiler_options(dtype="float64") adds
+        engine.compiler_options = lambda platform=None, dtype=None, extra=extra: {**base_options(platform), **extra}
         engine._EXECUTABLES.clear()
         engine.compiled_batch.cache_clear()
         jax.clear_caches()  # inner jitted functions keep their traces otherwise (the flag is read at trace time)

@@ -223,8 +223,10 @@ def _sincos32_jvp(primals, tangents):
 # Float64 transcendentals as polynomials, for the same reason (issue 16: in float64 `perf` put ~25 % of a
 # mission step in glibc's scalar `sin`/`cos`/`atan2`; XLA lowers float64 `asin` to `atan2`). The kernels
 # are fdlibm's (Sun Microsystems, 1993; the code of FreeBSD's msun `k_sin.c`, `k_cos.c`, `e_rem_pio2.c`'s
-# medium case, `e_asin.c`) written branch-free for a fused loop. Errors against numpy (tested): sin/cos
-# <= 1 ulp of max(|f|, 2^-53) ... for |x| <= 1e5 rad, arcsin <= 1 ulp on [-1, 1].
+# medium case, `e_asin.c`) written branch-free for a fused loop (every branch computed, one selected).
+# Errors against numpy's (glibc) functions, in ulp of the result (tests/test_vec3.py): sin/cos <= 1 for
+# |x| <= 1e3 rad, <= 2 for |x| <= 1e8 rad (near a multiple of pi/2, < 1e-25 absolute for |x| <= 1.6e5);
+# arcsin <= 1 on [-1, 1]. Derivatives are the exact formulas.
 
 FLOAT64_POLY = True  # False: XLA's float64 sin/cos/asin (kept for the back-to-back benchmark only)
 
@@ -306,8 +308,8 @@ def _arcsin64_jvp(primals, tangents):
 def sincos(x: Any) -> tuple[Any, Any]:
     """``(sin x, cos x)``: the one place the models take sines and cosines (x in rad).
 
-    Float32 and float64 use the vectorisable polynomials above (float64: accurate to 1 ulp for
-    |x| <= 1e5 rad, degrading slowly beyond); other dtypes XLA's functions.
+    Float32 and float64 use the vectorisable polynomials above (float64: within 1 ulp of glibc's for
+    |x| <= 1e3 rad, 2 ulp to 1e8 rad); other dtypes XLA's functions.
     """
     x = jnp.asarray(x)
     if _is_float32(x):
