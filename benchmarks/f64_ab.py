@@ -1,12 +1,13 @@
 """Back-to-back timing of the engine's float64 path against the Numba baseline (issue 16, item 2).
 
-``python benchmarks/f64_ab.py [--batch 2048] [--steps 400] [--rounds 5] [--variants base,poly] [--no-numba]``
+``python benchmarks/f64_ab.py [--batch 2048] [--steps 400] [--rounds 5] [--variants base,chunk+w512+region] [--no-numba]``
 
 One process: every engine variant is compiled first (AOT, as ``landing-jax bench``: ``engine.executable``),
 the Numba kernel too, then ``rounds`` rounds of alternating timings (engine variants, then Numba), so every
 ratio compares timings taken minutes apart at most, under the same load. A variant is a value of
 ``landing_jax.physics.vec3.FLOAT64_POLY`` (``base``: XLA's float64 functions, ``poly``: the polynomials),
-optionally with ``+flag`` suffixes that add XLA compile options (``EXTRA_OPTIONS``): ``poly+w512`` is what
+``chunk``: the polynomials and float64 shards run in chunks of 1024 samples (``engine.FLOAT64_DEVICE_CHUNK``),
+optionally with ``+flag`` suffixes that add XLA compile options (``EXTRA_OPTIONS``): ``chunk+w512+region`` is what
 the engine now compiles for float64, ``base`` what it compiled before (issue 16).
 Prints each timing, best and median rates (trajectory-steps per second) and the ratios, plus the load average.
 """
@@ -25,7 +26,10 @@ os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
 # variant suffixes: "+w512" etc. add an XLA compile option to the engine's executable
 EXTRA_OPTIONS = {
     "w512": ("xla_cpu_prefer_vector_width", "512"),
-    "fast": ("xla_cpu_enable_fast_math", "true"),
+    "region": ("xla_cpu_copy_insertion_use_region_analysis", True),
+    "conc": ("xla_cpu_enable_concurrency_optimized_scheduler", True),
+    "nofe": ("xla_cpu_use_fusion_emitters", False),
+    "fe": ("xla_cpu_use_fusion_emitters", True),
 }
 
 
@@ -35,7 +39,7 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--dtype", default="float64")
-    ap.add_argument("--variants", default="base,poly")
+    ap.add_argument("--variants", default="base,chunk+w512+region")
     ap.add_argument("--no-numba", action="store_true")
     a = ap.parse_args(argv)
 
@@ -55,8 +59,9 @@ def main(argv=None) -> None:
     base_options = engine.compiler_options
     for v in a.variants.split(","):
         name, *flags = v.split("+")
-        vec3.FLOAT64_POLY = name == "poly"
-        extra = dict(EXTRA_OPTIONS[f] for f in flags)  # "w512": what compiler_options(dtype="float64") adds
+        vec3.FLOAT64_POLY = name in ("poly", "chunk")
+        engine.FLOAT64_DEVICE_CHUNK = 1024 if name == "chunk" else 0
+        extra = dict(EXTRA_OPTIONS[f] for f in flags)  # "w512+region": what compiler_options(dtype="float64") adds
         engine.compiler_options = lambda platform=None, dtype=None, extra=extra: {**base_options(platform), **extra}
         engine._EXECUTABLES.clear()
         engine.compiled_batch.cache_clear()

@@ -649,18 +649,19 @@ def materialize(tree: Any, false: Array) -> Any:
 # bit for bit those of the YNNPACK program (``x + 0`` is exact either way).
 _XLA_CPU_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
 # Float64 programs also ask LLVM for 512-bit vectors (8 lanes instead of 4 on AVX-512; a CPU without
-# AVX-512 ignores it): 1.18x on the float64 mission step back to back (README, Performance; issue 16).
-# Float32 programs keep the default, so their results stay those measured and recorded (bit for bit).
-_XLA_CPU_FLOAT64_OPTIONS = {"xla_cpu_prefer_vector_width": "512"}
+# AVX-512 ignores it): 1.18x on the float64 mission step back to back; and copy insertion with region
+# analysis (fewer copies of the while/cond carries): 1.07x more, results unchanged (README, Performance;
+# issue 16). Float32 programs keep the defaults, so their results stay those recorded (bit for bit).
+_XLA_CPU_FLOAT64_OPTIONS = {"xla_cpu_prefer_vector_width": "512", "xla_cpu_copy_insertion_use_region_analysis": True}
 
 
 @functools.lru_cache(maxsize=8)
-def compiler_options(platform: str | None = None, dtype: str | None = None) -> dict[str, str]:
+def compiler_options(platform: str | None = None, dtype: str | None = None) -> dict[str, str | bool]:
     """XLA compiler options for every program that runs the closed loop (``jax.jit(..., compiler_options=)``).
 
     On the CPU backend: YNNPACK fusion off (see ``_XLA_CPU_OPTIONS``), and with ``dtype="float64"`` (the
-    run's ``Settings.dtype``) 512-bit vectors (``_XLA_CPU_FLOAT64_OPTIONS``). Elsewhere, or with a jaxlib
-    that does not know an option, without it.
+    run's ``Settings.dtype``) 512-bit vectors and region-analysis copy insertion (``_XLA_CPU_FLOAT64_OPTIONS``).
+    Elsewhere ``{}``; an option this jaxlib does not know is left out.
     """
     platform = platform or jax.default_backend()
     if platform != "cpu":

@@ -64,6 +64,7 @@ SLOW_MODULES = {
     "test_quiescence", "test_dataset", "test_reliability", "test_kill_resume", "test_multihost", "test_sharding",
 }
 SLOW_TESTS = {
+    "test_float64_chunked_shard_equals_the_whole_shard_bit_for_bit",
     "test_fast_rollout_matches_differentiable_rollout", "test_touchdown_time_converges_against_fine_step_reference",
     "test_batch_level_controller_choice_is_invisible_bitwise", "test_wdae_holds_disturbance_bounds_at_zero",
     "test_scan_equals_step_by_step_loop", "test_mission_switches_to_rac_then_lands",

@@ -126,7 +126,8 @@ def test_materialize_is_exact_and_stays_an_xla_loop_under_the_engine_compiler_op
     assert compiler_options() == {"xla_cpu_experimental_ynn_fusion_type": ""}  # this CPU jaxlib knows it
     assert compiler_options("cpu", "float32") == compiler_options()  # float32 programs: unchanged (bit for bit)
     assert compiler_options("cpu", "float64") == {"xla_cpu_experimental_ynn_fusion_type": "",
-                                                  "xla_cpu_prefer_vector_width": "512"}
+                                                  "xla_cpu_prefer_vector_width": "512",
+                                                  "xla_cpu_copy_insertion_use_region_analysis": True}
     assert "__ynn_fusion" not in compiled.as_text()
     doubled, positive = compiled(x, flag)
     expect = x * 2

@@ -38,6 +38,9 @@ from landing_jax.montecarlo.study import Scenario
 from landing_jax.physics.rotations import as_arrays, rotation
 
 LANE_PAD = 32
+# Float64 shards larger than this many samples per device run as consecutive chunks of it (compiled_batch):
+# past ~1024 float64 samples the step's working set leaves the cache (README, Performance: issue 16).
+FLOAT64_DEVICE_CHUNK = 1024
 
 COLUMNS = (
     "scenario", "sample", "status", "x", "y", "radius", "x_deck", "y_deck", "touchdown_time",
@@ -109,10 +112,19 @@ def compiled_batch(settings: Settings, devices: tuple = ()):
     """``jit`` of ``f(params, seed, indices (B,)) -> Outcome`` batched over samples.
 
     With ``devices``, each device runs ``rollout_batch`` on its own shard of the samples
-    (``jax.shard_map``): its controller choice and early stop are its own, with no communication.
+    (``jax.shard_map``): its controller choice and early stop are its own, with no communication. A
+    float64 shard of more than ``FLOAT64_DEVICE_CHUNK`` samples (a multiple of it) runs as consecutive
+    chunks of that size (``lax.map``): the same landings, bit for bit, from a cache-sized working set.
     """
     def run(params, seed, indices):
-        return rollout_batch(params, settings, seed, indices)
+        n = indices.shape[0]
+        chunk = FLOAT64_DEVICE_CHUNK
+        if settings.dtype != "float64" or not chunk or n <= chunk or n % chunk:
+            return rollout_batch(params, settings, seed, indices)
+        # float64, a large shard: its chunks one after another (lax.map), each a cache-sized batch; a
+        # sample's result does not depend on its batch-mates (rollout_batch), so the landings are the same
+        out = jax.lax.map(lambda idx: rollout_batch(params, settings, seed, idx), indices.reshape(n // chunk, chunk))
+        return jax.tree_util.tree_map(lambda x: x.reshape((n,) + x.shape[2:]), out)
 
     if len(devices) > 1:
         mesh = Mesh(np.array(devices), ("samples",))
