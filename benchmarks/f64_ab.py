@@ -1,6 +1,6 @@
 """Back-to-back timing of the engine's float64 path against the Numba baseline (issue 16, item 2).
 
-``python benchmarks/f64_ab.py [--batch 2048] [--steps 400] [--rounds 5] [--variants base,chunk+w512+region] [--no-numba]``
+``python benchmarks/f64_ab.py [--batch 2048] [--steps 400] [--rounds 5] [--variants V1,V2] [--no-numba]``
 
 One process: every engine variant is compiled first (AOT, as ``landing-jax bench``: ``engine.executable``),
 the Numba kernel too, then ``rounds`` rounds of alternating timings (engine variants, then Numba), so every
