@@ -6,7 +6,8 @@ One process: every engine variant is compiled first (AOT, as ``landing-jax bench
 the Numba kernel too, then ``rounds`` rounds of alternating timings (engine variants, then Numba), so every
 ratio compares timings taken minutes apart at most, under the same load. A variant is a value of
 ``landing_jax.physics.vec3.FLOAT64_POLY`` (``base``: XLA's float64 functions, ``poly``: the polynomials),
-``chunk``: the polynomials and float64 shards run in chunks of 1024 samples (``engine.FLOAT64_DEVICE_CHUNK``),
+``chunk``: the polynomials and float64 shards run in chunks (``engine.FLOAT64_DEVICE_CHUNK``, 256 samples;
+``chunkN``: of N),
 optionally with ``+flag`` suffixes that add XLA compile options (``EXTRA_OPTIONS``): ``chunk+w512+region`` is what
 the engine now compiles for float64, ``base`` what it compiled before (issue 16).
 Prints each timing, best and median rates (trajectory-steps per second) and the ratios, plus the load average.
@@ -56,11 +57,11 @@ def main(argv=None) -> None:
     idx = np.arange(a.batch, dtype=np.int32)
     size = engine.padded_size(a.batch)
     exes = {}
-    base_options = engine.compiler_options
+    base_options, default_chunk = engine.compiler_options, engine.FLOAT64_DEVICE_CHUNK
     for v in a.variants.split(","):
         name, *flags = v.split("+")
-        vec3.FLOAT64_POLY = name in ("poly", "chunk")
-        engine.FLOAT64_DEVICE_CHUNK = 1024 if name == "chunk" else 0
+        vec3.FLOAT64_POLY = name != "base"
+        engine.FLOAT64_DEVICE_CHUNK = int(name[5:] or default_chunk) if name.startswith("chunk") else 0
         extra = dict(EXTRA_OPTIONS[f] for f in flags)  # "w512+region": what compiler_options(dtype="float64") adds
         engine.compiler_options = lambda platform=None, dtype=None, extra=extra: {**base_options(platform), **extra}
         engine._EXECUTABLES.clear()

@@ -38,9 +38,10 @@ from landing_jax.montecarlo.study import Scenario
 from landing_jax.physics.rotations import as_arrays, rotation
 
 LANE_PAD = 32
-# Float64 shards larger than this many samples per device run as consecutive chunks of it (compiled_batch):
-# past ~1024 float64 samples the step's working set leaves the cache (README, Performance: issue 16).
-FLOAT64_DEVICE_CHUNK = 1024
+# Float64 shards larger than this many samples per device (and a multiple of it) run as consecutive chunks
+# of it (compiled_batch), each a cache-sized working set. Measured back to back at 8192 samples on 2 devices
+# (README, Performance: issue 16): chunks of 128 / 256 / 1024 / none ran at 0.89 / 1 / 0.95 / 0.74.
+FLOAT64_DEVICE_CHUNK = 256
 
 COLUMNS = (
     "scenario", "sample", "status", "x", "y", "radius", "x_deck", "y_deck", "touchdown_time",
