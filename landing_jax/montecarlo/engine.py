@@ -40,7 +40,8 @@ from landing_jax.physics.rotations import as_arrays, rotation
 LANE_PAD = 32
 # Float64 shards larger than this many samples per device (and a multiple of it) run as consecutive chunks
 # of it (compiled_batch), each a cache-sized working set. Measured back to back at 8192 samples on 2 devices
-# (README, Performance: issue 16): chunks of 128 / 256 / 1024 / none ran at 0.89 / 1 / 0.95 / 0.74.
+# (README, Performance: issue 16): chunks of 128 / 256 / 1024 ran at 0.89 / 1 / 0.95 in one run; no chunks
+# at 0.74x of chunks of 1024 in another.
 FLOAT64_DEVICE_CHUNK = 256
 
 COLUMNS = (
