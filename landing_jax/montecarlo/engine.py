@@ -37,6 +37,11 @@ from landing_jax.closed_loop import (
 from landing_jax.montecarlo.study import Scenario
 
 LANE_PAD = 32
+# Float64 shards larger than this many samples per device (and a multiple of it) run as consecutive chunks
+# of it (compiled_batch), each a cache-sized working set. Measured back to back at 8192 samples on 2 devices
+# (README, Performance: issue 16): chunks of 128 / 256 / 1024 ran at 0.89 / 1 / 0.95 in one run; no chunks
+# at 0.74x of chunks of 1024 in another.
+FLOAT64_DEVICE_CHUNK = 256
 
 COLUMNS = (
     "scenario", "sample", "status", "x", "y", "radius", "x_deck", "y_deck", "touchdown_time",
@@ -108,10 +113,19 @@ def compiled_batch(settings: Settings, devices: tuple = ()):
     """``jit`` of ``f(params, seed, indices (B,)) -> Outcome`` batched over samples.
 
     With ``devices``, each device runs ``rollout_batch`` on its own shard of the samples
-    (``jax.shard_map``): its controller choice and early stop are its own, with no communication.
+    (``jax.shard_map``): its controller choice and early stop are its own, with no communication. A
+    float64 shard of more than ``FLOAT64_DEVICE_CHUNK`` samples (a multiple of it) runs as consecutive
+    chunks of that size (``lax.map``): the same landings, bit for bit, from a cache-sized working set.
     """
     def run(params, seed, indices):
-        return rollout_batch(params, settings, seed, indices)
+        n = indices.shape[0]
+        chunk = FLOAT64_DEVICE_CHUNK
+        if settings.dtype != "float64" or not chunk or n <= chunk or n % chunk:
+            return rollout_batch(params, settings, seed, indices)
+        # float64, a large shard: its chunks one after another (lax.map), each a cache-sized batch; a
+        # sample's result does not depend on its batch-mates (rollout_batch), so the landings are the same
+        out = jax.lax.map(lambda idx: rollout_batch(params, settings, seed, idx), indices.reshape(n // chunk, chunk))
+        return jax.tree_util.tree_map(lambda x: x.reshape((n,) + x.shape[2:]), out)
 
     if len(devices) > 1:
         mesh = Mesh(np.array(devices), ("samples",))
@@ -140,7 +154,7 @@ def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, flo
     fn = jax.jit(compiled_batch(settings, tuple(devices)), out_shardings=split)
     compiled = fn.lower(abstract, jax.ShapeDtypeStruct((), jnp.uint32, sharding=replicated),
                         jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=split)).compile(
-                            compiler_options=compiler_options(devices[0].platform))
+                            compiler_options=compiler_options(devices[0].platform, settings.dtype))
     _EXECUTABLES[key] = compiled
     return compiled, time.perf_counter() - t0
 
