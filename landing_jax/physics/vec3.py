@@ -197,6 +197,16 @@ def _is_float32(x: Any) -> bool:
     return jnp.result_type(x) == jnp.float32
 
 
+def _by_quadrant(quadrant: Array, s: Array, c: Array) -> tuple[Array, Array]:
+    """``(sin x, cos x)`` from the kernels ``s = sin r``, ``c = cos r`` of the reduced argument
+    ``r = x - k pi/2`` and the quadrant ``k mod 4`` (shared by the float32 and float64 kernels)."""
+    swap = (quadrant & 1) == 1
+    sin_abs, cos_abs = jnp.where(swap, c, s), jnp.where(swap, s, c)
+    sin = jnp.where(quadrant >= 2, -sin_abs, sin_abs)
+    cos = jnp.where((quadrant == 1) | (quadrant == 2), -cos_abs, cos_abs)
+    return sin, cos
+
+
 @jax.custom_jvp
 def _sincos32(x: Array) -> tuple[Array, Array]:
     k = jnp.floor(x * _TWO_OVER_PI + 0.5)  # nearest multiple of pi/2
@@ -204,12 +214,7 @@ def _sincos32(x: Array) -> tuple[Array, Array]:
     z = r * r
     s = r + r * z * (_SIN_POLY[0] + z * (_SIN_POLY[1] + z * _SIN_POLY[2]))
     c = 1.0 - 0.5 * z + z * z * (_COS_POLY[0] + z * (_COS_POLY[1] + z * _COS_POLY[2]))
-    quadrant = k.astype(jnp.int32) & 3
-    swap = (quadrant & 1) == 1
-    sin_abs, cos_abs = jnp.where(swap, c, s), jnp.where(swap, s, c)
-    sin = jnp.where(quadrant >= 2, -sin_abs, sin_abs)
-    cos = jnp.where((quadrant == 1) | (quadrant == 2), -cos_abs, cos_abs)
-    return sin, cos
+    return _by_quadrant(k.astype(jnp.int32) & 3, s, c)
 
 
 @_sincos32.defjvp
@@ -264,12 +269,7 @@ def _sincos64(x: Array) -> tuple[Array, Array]:
     hz = 0.5 * z
     w = 1.0 - hz
     c = w + (((1.0 - w) - hz) + (z * z) * _horner(z, _COS64))  # k_cos.c with a zero tail
-    quadrant = k.astype(jnp.int64) & 3
-    swap = (quadrant & 1) == 1
-    sin_abs, cos_abs = jnp.where(swap, c, s), jnp.where(swap, s, c)
-    sin = jnp.where(quadrant >= 2, -sin_abs, sin_abs)
-    cos = jnp.where((quadrant == 1) | (quadrant == 2), -cos_abs, cos_abs)
-    return sin, cos
+    return _by_quadrant(k.astype(jnp.int64) & 3, s, c)
 
 
 @_sincos64.defjvp
