@@ -46,6 +46,14 @@ SeedOpt = Annotated[int | None, typer.Option("--seed", help="Master seed (defaul
 X64Opt = Annotated[bool, typer.Option("--x64", help="Run in float64 (same as simulation.dtype=float64).")]
 UnstableOpt = Annotated[bool, typer.Option(
     "--allow-unstable", help="Run gains that break the stability conditions of Theorems 1-2 (with a warning).")]
+RayOpt = Annotated[str | None, typer.Option(
+    "--ray", help="Run the chunks as Ray tasks on the cluster at this address ('local': start one here); "
+                  "the results are written here (the [ray] extra).")]
+
+
+def _ray_address(ray: str | None) -> str | None:
+    """``--ray``'s cluster address for ``run_sweep`` (None: start a local cluster, or no Ray at all)."""
+    return None if ray in (None, "", "local") else ray
 
 
 @app.callback()
@@ -122,6 +130,14 @@ def _check_stability(configs: dict[str, dict], allow_unstable: bool, record: boo
         fail(f"{where}{first}{more}; pass --allow-unstable to run it anyway")
 
 
+def _check_study(study, allow_unstable: bool) -> None:
+    """``_check_stability`` of every scenario of a sweep's or envelope's study, with its compiled batch."""
+    from landing_jax.montecarlo.engine import padded_size
+
+    _check_stability({s.name: s.config for s in study.scenarios}, allow_unstable,
+                     batch=padded_size(min(study.chunk_size, study.samples)))
+
+
 @app.command()
 def simulate(
     config: ConfigArg = None,
@@ -164,9 +180,7 @@ def sweep(
     allow_unstable: UnstableOpt = False,
     dry_run: Annotated[bool, typer.Option(
         "--dry-run", help="Print the plan and estimates; run, write and compile nothing.")] = False,
-    ray: Annotated[str | None, typer.Option(
-        "--ray", help="Run the chunks as Ray tasks on the cluster at this address ('local': start one here); "
-                      "the results are written here (the [ray] extra).")] = None,
+    ray: RayOpt = None,
     distributed: Annotated[bool, typer.Option(
         "--distributed", help="Multi-host: jax.distributed.initialize() from the environment; each process "
                               "runs its share of the chunks into a shared --out.")] = False,
@@ -201,10 +215,7 @@ def sweep(
         study = load_study(config, extra, samples=samples, chunk_size=chunk_size)
     except ConfigError as err:
         fail(str(err))
-    from landing_jax.montecarlo.engine import padded_size
-
-    _check_stability({s.name: s.config for s in study.scenarios}, allow_unstable,
-                     batch=padded_size(min(study.chunk_size, study.samples)))
+    _check_study(study, allow_unstable)
     if dry_run:
         from landing_jax.montecarlo.driver import dry_run as make_plan
 
@@ -216,7 +227,7 @@ def sweep(
     try:
         summary = run_sweep(study, out, resume=resume, progress=not no_progress, plots=not no_plots,
                             csv=True if csv else None, ray=ray is not None,
-                            ray_address=None if ray in (None, "", "local") else ray)
+                            ray_address=_ray_address(ray))
     except SweepIncomplete as err:
         typer.echo(str(err))
         return
@@ -260,9 +271,7 @@ def envelope(
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
     allow_unstable: UnstableOpt = False,
-    ray: Annotated[str | None, typer.Option(
-        "--ray", help="Run the cells' chunks as Ray tasks on the cluster at this address ('local': start one "
-                      "here); the results are written here (the [ray] extra).")] = None,
+    ray: RayOpt = None,
 ) -> None:
     """Safe-landing envelope: p_safe over a grid of array-parameter keys (envelope.csv, envelope.json, maps)."""
     from landing_jax.montecarlo import envelope as env
@@ -278,10 +287,7 @@ def envelope(
         study = env.build_study(config, _extra(set_, seed, x64), axes, samples, chunk_size, max_samples)
     except ConfigError as err:
         fail(str(err))
-    from landing_jax.montecarlo.engine import padded_size
-
-    _check_stability({s.name: s.config for s in study.scenarios}, allow_unstable,
-                     batch=padded_size(min(study.chunk_size, study.samples)))
+    _check_study(study, allow_unstable)
     n_cells = len(study.scenarios)
     if dry_run:
         try:
@@ -302,7 +308,7 @@ def envelope(
     try:
         result = env.run_envelope(study, axes, out, level=level, resume=resume, progress=not no_progress,
                                   plots=not no_plots, ray=ray is not None,
-                                  ray_address=None if ray in (None, "", "local") else ray)
+                                  ray_address=_ray_address(ray))
     except SweepError as err:
         fail(str(err))
     except KeyboardInterrupt:
