@@ -73,11 +73,17 @@ def _quadratic_roots(b: float, c: float) -> list[complex]:
     return [complex(r) for r in np.roots([1.0, b, c])]
 
 
+def _smallest_plant(config: dict[str, Any]) -> tuple[float, float]:
+    """(mass kg, smallest principal inertia kg m^2) of the true plant at the low end of ``[dispersion]``:
+    the fastest reaching-law modes (k / m, k / I) of both controllers."""
+    quad, dis = config["quadrotor"], config["dispersion"]
+    return (quad["mass_kg"] * (1 - dis["mass_fraction"]),
+            min(quad["inertia_kg_m2"]) * (1 - dis["inertia_fraction"]))
+
+
 def rpc_modes(config: dict[str, Any]) -> list[Mode]:
     """Linear modes of the RPC loop (Section 4.1) with the true plant's smallest mass and inertia."""
-    g, quad, dis = config["controller"]["rpc"], config["quadrotor"], config["dispersion"]
-    mass = quad["mass_kg"] * (1 - dis["mass_fraction"])
-    inertia = min(quad["inertia_kg_m2"]) * (1 - dis["inertia_fraction"])
+    g, (mass, inertia) = config["controller"]["rpc"], _smallest_plant(config)
     modes = [
         Mode("RPC position surface (controller.rpc.k1)", -g["k1"]),
         Mode("RPC position reaching law (controller.rpc.k2 / quadrotor.mass_kg)", -g["k2"] / mass),
@@ -94,9 +100,7 @@ def rpc_modes(config: dict[str, Any]) -> list[Mode]:
 
 def rac_modes(config: dict[str, Any]) -> list[Mode]:
     """Linear modes of the RAC loop (Section 4.2) with the true plant's smallest mass and inertia."""
-    g, quad, dis = config["controller"]["rac"], config["quadrotor"], config["dispersion"]
-    mass = quad["mass_kg"] * (1 - dis["mass_fraction"])
-    inertia = min(quad["inertia_kg_m2"]) * (1 - dis["inertia_fraction"])
+    g, (mass, inertia) = config["controller"]["rac"], _smallest_plant(config)
     return [
         Mode("RAC altitude surface (controller.rac.k5)", -g["k5"]),
         Mode("RAC altitude reaching law (controller.rac.k6 / quadrotor.mass_kg)", -g["k6"] / mass),
