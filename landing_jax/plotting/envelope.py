@@ -60,13 +60,53 @@ def _label(fixed: dict[str, float], reduced: bool, others: Sequence[str]) -> str
     return ", ".join(f"{k} = {v:g}" for k, v in fixed.items())
 
 
-def _heatmap(ax, va, vb, p, lo, level, a, b, annotate: bool):
-    image = ax.imshow(p.T, origin="lower", aspect="auto", vmin=0.0, vmax=1.0, cmap="RdYlGn",
-                      extent=(-0.5, va.size - 0.5, -0.5, vb.size - 0.5))
+def _varying_axes(rows: list[dict[str, Any]], axes: Sequence[str]) -> list[str]:
+    """The axes with two values or more among ``rows``."""
+    return [k for k in axes if len({_value(r, k) for r in rows}) >= 2]
+
+
+def _axis_ticks(ax, va, vb, a: str, b: str) -> None:
     ax.set_xticks(range(va.size), [f"{v:g}" for v in va], fontsize=8)
     ax.set_yticks(range(vb.size), [f"{v:g}" for v in vb], fontsize=8)
     ax.set_xlabel(a)
     ax.set_ylabel(b)
+
+
+def _pair_figures(rows: list[dict[str, Any]], axes: Sequence[str], draw, colorbar_label: str, title: str,
+                  prefix: Path, reduced_suffix: str = "") -> list[Path]:
+    """``<prefix>_<a>__<b>.png`` for every pair of axes with two values or more: one panel per combination of
+    the other axes (``_panels``), each drawn by ``draw(ax, pair, fixed, reduced)``, which returns the image
+    the colour bar is taken from; returns the paths written."""
+    paths = []
+    multi = _varying_axes(rows, axes)
+    for pair in itertools.combinations(multi, 2):
+        panels = _panels(rows, axes, pair)
+        n = len(panels)
+        ncol = min(4, n)
+        nrow = -(-n // ncol)
+        fig, grid_axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol + 1.0, 3.9 * nrow + 0.8), squeeze=False,
+                                      layout="constrained")
+        others = [k for k in axes if k not in pair]
+        image = None
+        for ax, (fixed, reduced) in zip(grid_axes.ravel(), panels):
+            image = draw(ax, pair, fixed, reduced)
+            if others:
+                ax.set_title(_label(fixed, reduced, others) + (reduced_suffix if reduced else ""), fontsize=9)
+        for ax in grid_axes.ravel()[n:]:
+            ax.set_axis_off()
+        fig.colorbar(image, ax=grid_axes, shrink=0.8, label=colorbar_label)
+        fig.suptitle(title, fontsize=11)
+        path = prefix.parent / f"{prefix.name}_{pair[0]}__{pair[1]}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def _heatmap(ax, va, vb, p, lo, level, a, b, annotate: bool):
+    image = ax.imshow(p.T, origin="lower", aspect="auto", vmin=0.0, vmax=1.0, cmap="RdYlGn",
+                      extent=(-0.5, va.size - 0.5, -0.5, vb.size - 0.5))
+    _axis_ticks(ax, va, vb, a, b)
     if va.size >= 2 and vb.size >= 2 and np.isfinite(lo).any() and np.nanmin(lo) < level <= np.nanmax(lo):
         ax.contour(np.arange(va.size), np.arange(vb.size), np.nan_to_num(lo.T, nan=0.0), levels=[level],
                    colors="k", linewidths=2.0)
@@ -82,30 +122,15 @@ def plot_envelope(rows: list[dict[str, Any]], axes: Sequence[str], level: float,
     """Write the envelope figures for ``rows`` (``envelope.csv`` rows) into ``out_dir``; return their paths."""
     out = Path(out_dir)
     paths: list[Path] = []
-    multi = [k for k in axes if len({_value(r, k) for r in rows}) >= 2]
-    for pair in itertools.combinations(multi, 2):
-        panels = _panels(rows, axes, pair)
-        n = len(panels)
-        ncol = min(4, n)
-        nrow = -(-n // ncol)
-        fig, grid_axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol + 1.0, 3.9 * nrow + 0.8), squeeze=False,
-                                      layout="constrained")
-        others = [k for k in axes if k not in pair]
-        image = None
-        for ax, (fixed, reduced) in zip(grid_axes.ravel(), panels):
-            va, vb, p = _grid(rows, *pair, fixed, "p_safe", reduced)
-            _, _, lo = _grid(rows, *pair, fixed, "p_safe_lo", reduced)
-            image = _heatmap(ax, va, vb, p, lo, level, *pair, annotate=va.size * vb.size <= 150)
-            if others:
-                ax.set_title(_label(fixed, reduced, others), fontsize=9)
-        for ax in grid_axes.ravel()[n:]:
-            ax.set_axis_off()
-        fig.colorbar(image, ax=grid_axes, shrink=0.8, label="p_safe")
-        fig.suptitle(f"P(safe landing); black line: Wilson 95 % lower bound = {level:g}", fontsize=11)
-        path = out / f"envelope_{pair[0]}__{pair[1]}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+    multi = _varying_axes(rows, axes)
+
+    def draw(ax, pair, fixed, reduced):
+        va, vb, p = _grid(rows, *pair, fixed, "p_safe", reduced)
+        _, _, lo = _grid(rows, *pair, fixed, "p_safe_lo", reduced)
+        return _heatmap(ax, va, vb, p, lo, level, *pair, annotate=va.size * vb.size <= 150)
+
+    paths += _pair_figures(rows, axes, draw, "p_safe",
+                           f"P(safe landing); black line: Wilson 95 % lower bound = {level:g}", out / "envelope")
     if len(multi) == 1:
         key = multi[0]
         order = np.argsort([_value(r, key) for r in rows])
@@ -189,51 +214,31 @@ def plot_difference(rows: list[dict[str, Any]], axes: Sequence[str], out_dir: st
     each cell annotated; a cell whose 95 % interval excludes 0 in bold with a black frame. Panels over
     the other axes as in ``plot_envelope`` (beyond ``MAX_PANELS``: the largest |diff| over them)."""
     out = Path(out_dir)
-    paths: list[Path] = []
-    multi = [k for k in axes if len({_value(r, k) for r in rows}) >= 2]
     span = max([abs(_value(r, "diff")) for r in rows] + [0.05])
-    for pair in itertools.combinations(multi, 2):
-        panels = _panels(rows, axes, pair)
-        others = [k for k in axes if k not in pair]
-        n = len(panels)
-        ncol = min(4, n)
-        nrow = -(-n // ncol)
-        fig, grid_axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol + 1.0, 3.9 * nrow + 0.8), squeeze=False,
-                                      layout="constrained")
-        image = None
-        for ax, (fixed, reduced) in zip(grid_axes.ravel(), panels):
-            if reduced:  # the largest |diff| over the other axes (_grid keeps the minimum: of -|diff|)
-                va, vb, d = _grid([{**r, "neg": -abs(_value(r, "diff"))} for r in rows], *pair, fixed, "neg", True)
-                d, significant = -d, np.zeros(d.shape, bool)
-            else:
-                va, vb, d = _grid(rows, *pair, fixed, "diff", False)
-                _, _, lo = _grid(rows, *pair, fixed, "diff_lo", False)
-                _, _, hi = _grid(rows, *pair, fixed, "diff_hi", False)
-                significant = (lo > 0) | (hi < 0)
-            image = ax.imshow(d.T, origin="lower", aspect="auto", vmin=-span, vmax=span, cmap="RdBu",
-                              extent=(-0.5, va.size - 0.5, -0.5, vb.size - 0.5))
-            ax.set_xticks(range(va.size), [f"{v:g}" for v in va], fontsize=8)
-            ax.set_yticks(range(vb.size), [f"{v:g}" for v in vb], fontsize=8)
-            ax.set_xlabel(pair[0])
-            ax.set_ylabel(pair[1])
-            for i, j in itertools.product(range(va.size), range(vb.size)):
-                if not np.isfinite(d[i, j]):
-                    continue
-                sig = bool(significant[i, j])
-                if va.size * vb.size <= 150:
-                    ax.text(i, j, f"{d[i, j]:+.2f}", ha="center", va="center", fontsize=7,
-                            fontweight="bold" if sig else "normal")
-                if sig:
-                    ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, lw=1.5, ec="k"))
-            if others:
-                ax.set_title(_label(fixed, reduced, others) + (" (|diff|)" if reduced else ""), fontsize=9)
-        for ax in grid_axes.ravel()[n:]:
-            ax.set_axis_off()
-        fig.colorbar(image, ax=grid_axes, shrink=0.8, label=f"p_safe: {label}")
-        fig.suptitle(f"Paired difference in P(safe landing), {label}; framed: 95 % interval excludes 0",
-                     fontsize=11)
-        path = out / f"difference_{pair[0]}__{pair[1]}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+
+    def draw(ax, pair, fixed, reduced):
+        if reduced:  # the largest |diff| over the other axes (_grid keeps the minimum: of -|diff|)
+            va, vb, d = _grid([{**r, "neg": -abs(_value(r, "diff"))} for r in rows], *pair, fixed, "neg", True)
+            d, significant = -d, np.zeros(d.shape, bool)
+        else:
+            va, vb, d = _grid(rows, *pair, fixed, "diff", False)
+            _, _, lo = _grid(rows, *pair, fixed, "diff_lo", False)
+            _, _, hi = _grid(rows, *pair, fixed, "diff_hi", False)
+            significant = (lo > 0) | (hi < 0)
+        image = ax.imshow(d.T, origin="lower", aspect="auto", vmin=-span, vmax=span, cmap="RdBu",
+                          extent=(-0.5, va.size - 0.5, -0.5, vb.size - 0.5))
+        _axis_ticks(ax, va, vb, *pair)
+        for i, j in itertools.product(range(va.size), range(vb.size)):
+            if not np.isfinite(d[i, j]):
+                continue
+            sig = bool(significant[i, j])
+            if va.size * vb.size <= 150:
+                ax.text(i, j, f"{d[i, j]:+.2f}", ha="center", va="center", fontsize=7,
+                        fontweight="bold" if sig else "normal")
+            if sig:
+                ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, lw=1.5, ec="k"))
+        return image
+
+    return _pair_figures(rows, axes, draw, f"p_safe: {label}",
+                         f"Paired difference in P(safe landing), {label}; framed: 95 % interval excludes 0",
+                         out / "difference", reduced_suffix=" (|diff|)")
