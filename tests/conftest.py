@@ -4,6 +4,9 @@ dtype promotion is strict so that an accidental float64 constant cannot leak int
 from __future__ import annotations
 
 import os
+import subprocess
+import time
+from pathlib import Path
 
 import jax
 import pytest
@@ -83,6 +86,38 @@ def study_path(tmp_path_factory):
     path = tmp_path_factory.mktemp("two_hover") / "study.toml"
     path.write_text(TWO_HOVER_STUDY)
     return path
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cli_subprocess_env(cache_dir: Path) -> dict[str, str]:
+    """The environment of a ``landing_jax.cli`` subprocess: this one without JAX/XLA settings, on the CPU,
+    with JAX's persistent cache in ``cache_dir`` so that only the first subprocess compiles."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_", "XLA_"))}
+    env.update(JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(cache_dir),
+               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
+    return env
+
+
+def stop_at_first_chunk(command: list[str], out: Path, env: dict[str, str], sig: int,
+                        timeout: float = 120) -> tuple[int, str]:
+    """Start ``command`` (a sweep or an envelope into ``out``), send ``sig`` as soon as its first chunk file is
+    on disk and wait up to ``timeout`` s for it to end; return (exit status, stderr)."""
+    proc = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    try:
+        while not list((out / "landings").glob("*/chunk_*.parquet")):
+            assert proc.poll() is None, f"the command ended before it could be stopped: {proc.stderr.read()}"
+            assert time.monotonic() < deadline, "no chunk was written in time"
+            time.sleep(0.005)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, stderr
 
 
 # The quick loop (``pytest -q -m "not slow"``, README "Development") leaves these out: subprocess sweeps and

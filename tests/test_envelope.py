@@ -11,21 +11,19 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT, cli_subprocess_env, stop_at_first_chunk
 from scipy.spatial.transform import Rotation
 
 from landing_jax.analysis import criteria as crit
 from landing_jax.montecarlo import envelope as env
 
-ROOT = Path(__file__).resolve().parents[1]
 LIMITS = crit.LandingCriteria(0.45, 1.0, 10.0, 3.5)
 
 
@@ -191,28 +189,13 @@ def _command(config: Path, out: Path, *extra: str) -> list[str]:
 def test_killed_envelope_resumes_to_the_same_envelope_csv(tmp_path):
     config = tmp_path / "base.toml"
     config.write_text(KILL_BASE)
-    environ = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_", "XLA_"))}
-    environ.update(JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(tmp_path / "jax_cache"),
-                   JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
+    environ = cli_subprocess_env(tmp_path / "jax_cache")
     reference = tmp_path / "reference"
     done = subprocess.run(_command(config, reference), cwd=ROOT, env=environ, capture_output=True, text=True,
                           timeout=400)
     assert done.returncode == 0, done.stderr
     out = tmp_path / "cut"
-    proc = subprocess.Popen(_command(config, out), cwd=ROOT, env=environ, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
-    try:
-        while not list((out / "landings").glob("*/chunk_*.parquet")):
-            assert proc.poll() is None, f"the envelope ended before it could be killed: {proc.stderr.read()}"
-            assert time.monotonic() < deadline
-            time.sleep(0.005)
-        proc.send_signal(signal.SIGKILL)
-        proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    stop_at_first_chunk(_command(config, out), out, environ, signal.SIGKILL, timeout=60)
     saved = len(list((out / "landings").glob("*/chunk_*.parquet")))
     assert 1 <= saved < 12 and not (out / "envelope.csv").exists()
     resumed = subprocess.run(_command(config, out, "--resume"), cwd=ROOT, env=environ, capture_output=True,

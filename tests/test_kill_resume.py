@@ -5,20 +5,18 @@ exactly the files of an uninterrupted run."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from conftest import ROOT, cli_subprocess_env, stop_at_first_chunk
 
 from landing_jax.montecarlo import engine
 
 pytestmark = pytest.mark.slow  # subprocess sweeps: in the README's full run, not the quick loop
 
-ROOT = Path(__file__).resolve().parents[1]
 
 # 2 scenarios x 6 chunks of 64 samples; a 1 ms step gives each chunk ~0.2 s of work on 2 cores, so a
 # signal sent when the first chunk file appears lands in the middle of the sweep.
@@ -48,10 +46,7 @@ def setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("kill")
     study = root / "study.toml"
     study.write_text(STUDY)
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_", "XLA_"))}
-    # One compile for all the subprocesses: later ones load the executable from JAX's persistent cache.
-    env.update(JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(root / "jax_cache"),
-               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
+    env = cli_subprocess_env(root / "jax_cache")  # one compile: later subprocesses load it from the cache
     reference = root / "reference"
     done = _sweep(study, reference, env)
     assert done.returncode == 0, done.stderr
@@ -66,25 +61,6 @@ def _command(study: Path, out: Path, *extra: str) -> list[str]:
 def _sweep(study: Path, out: Path, env: dict, *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run(_command(study, out, *extra), cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=300)
-
-
-def _start_and_stop(study: Path, out: Path, env: dict, sig: int) -> tuple[int, str]:
-    """Start a sweep, send ``sig`` as soon as its first chunk is on disk; return (exit status, stderr)."""
-    proc = subprocess.Popen(_command(study, out), cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    deadline = time.monotonic() + 240
-    try:
-        while not list((out / "landings").glob("*/chunk_*.parquet")):
-            assert proc.poll() is None, f"the sweep ended before it could be stopped: {proc.stderr.read()}"
-            assert time.monotonic() < deadline, "no chunk was written in time"
-            time.sleep(0.005)
-        proc.send_signal(sig)
-        _, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    return proc.returncode, stderr
 
 
 def _check_no_partial_files(out: Path) -> int:
@@ -106,7 +82,7 @@ def _check_no_partial_files(out: Path) -> int:
 def test_stopped_sweep_resumes_to_the_uninterrupted_result(setup, tmp_path, sig):
     study, env, reference = setup
     out = tmp_path / "cut"
-    code, stderr = _start_and_stop(study, out, env, sig)
+    code, stderr = stop_at_first_chunk(_command(study, out), out, env, sig)
     if sig == signal.SIGKILL:
         assert code == -signal.SIGKILL
     else:
