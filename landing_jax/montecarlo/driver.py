@@ -135,21 +135,34 @@ def _load_chunk(path: Path, columns: list[str] | None = None) -> dict[str, np.nd
     """A chunk file's columns (all, or ``columns``), with ``scenario`` from its partition directory."""
     import pyarrow.parquet as pq
 
-    # One thread: a chunk file is small, and pyarrow's thread pool cost more than the read (0.73 -> 0.35 s for
-    # the 245 files of a 1e6-sample scenario, one pass of three columns).
-    table = pq.read_table(path, columns=None if columns is None else [c for c in columns if c != "scenario"],
-                          use_threads=False)
+    # ParquetFile.read on one thread: a chunk file is small, and both pyarrow's thread pool and read_table's
+    # dataset layer cost more than the read itself (one pass of three columns over the 245 files of a
+    # 1e6-sample scenario: 0.73 s read_table threaded, 0.35 s on one thread, 0.12 s ParquetFile.read). The
+    # string columns come back dictionary-encoded and are decoded through their few distinct values (0.66 ->
+    # 0.22 s for a pass that decodes two of them, against converting every row to a Python object).
+    handle = pq.ParquetFile(path, read_dictionary=[c for c in STRING_COLUMNS if c != "scenario"])
+    table = handle.read(columns=None if columns is None else [c for c in columns if c != "scenario"],
+                        use_threads=False)
     out = {}
     for name in ([*engine.COLUMNS] if columns is None else columns):
         if name == "scenario":
             out[name] = np.full(table.num_rows, path.parent.name.split("=", 1)[1])
         elif name in table.column_names:
             col = table.column(name)
-            out[name] = (col.to_numpy(zero_copy_only=False).astype(str) if name in STRING_COLUMNS
-                         else col.to_numpy(zero_copy_only=False))
+            out[name] = _strings(col) if name in STRING_COLUMNS else col.to_numpy(zero_copy_only=False)
     for name in table.column_names:  # columns this version does not list (kept, not dropped)
         out.setdefault(name, table.column(name).to_numpy(zero_copy_only=False))
     return out
+
+
+def _strings(column) -> np.ndarray:
+    """A string column (pyarrow, plain or dictionary-encoded) as a NumPy unicode array."""
+    import pyarrow as pa
+
+    column = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+    if pa.types.is_dictionary(column.type) and column.null_count == 0:
+        return np.asarray(column.dictionary.to_pylist(), dtype=str)[column.indices.to_numpy()]
+    return column.to_numpy(zero_copy_only=False).astype(str)
 
 
 def _saved_chunk(path: Path, chunk: dict[str, Any]) -> dict[str, np.ndarray] | None:
@@ -219,7 +232,7 @@ def _streamed_statistics(chunks, capacity: int | None = None) -> dict[str, Any]:
     for c in chunks(["status", "x", "y", "radius", "descent_by_timeout", "descent_time", "safe", "fail_reason"]):
         st = c["status"]
         n_safe += int(np.asarray(c["safe"], bool).sum())
-        fail = np.asarray(c["fail_reason"], dtype=object)
+        fail = c["fail_reason"]  # unicode (read back) or object (in memory): == works on both
         for r in FAIL_REASONS:
             reasons[r] += int((fail == r).sum())
         landed = st == "landed"
@@ -246,10 +259,11 @@ def _streamed_statistics(chunks, capacity: int | None = None) -> dict[str, Any]:
             k = total
     stats: dict[str, Any] = {"samples": n, "landed": k, "no_touchdown": no_td, "diverged": div}
 
-    def gathered(name, count, select):
-        """One column's selected rows, filled chunk by chunk into one preallocated array."""
+    def gathered(name, count, select, by):
+        """One column's rows selected by ``select`` of column ``by``, filled chunk by chunk into one
+        preallocated array (each pass reads only those two columns)."""
         out, at = None, 0
-        for c in chunks(["status", "descent_time", name]):
+        for c in chunks([by, name]):
             part = c[name][select(c)]
             if out is None:
                 out = np.empty(count, part.dtype)
@@ -258,7 +272,7 @@ def _streamed_statistics(chunks, capacity: int | None = None) -> dict[str, Any]:
         return out if out is not None else np.zeros(0)
 
     def landed_column(name):
-        return gathered(name, k, lambda c: c["status"] == "landed")
+        return gathered(name, k, lambda c: c["status"] == "landed", "status")
 
     radius = radius[:k] if radius is not None else np.zeros(0)
     if k:
@@ -284,7 +298,8 @@ def _streamed_statistics(chunks, capacity: int | None = None) -> dict[str, Any]:
     for r in RADII_M:
         lo, hi = wilson_interval(within[r], n)
         stats["within"][f"{r:g}"] = {"fraction": within[r] / n if n else None, "ci95": [lo, hi]}
-    hover = gathered("hover_error", descents, lambda c: np.isfinite(np.asarray(c["descent_time"], float)))
+    hover = gathered("hover_error", descents, lambda c: np.isfinite(np.asarray(c["descent_time"], float)),
+                     "descent_time")
     stats["hover_error_median"] = _num(np.median(hover, overwrite_input=True)) if hover.size else None
     stats["descent_timeouts"] = timeouts
     stats.update(safety_statistics_of_counts(n, n_safe, reasons))
@@ -595,6 +610,7 @@ def _run_chunks(study: Study, out: Path, todo: list[dict[str, Any]], done_sample
               "models_s": time.perf_counter() - t_models}
     total = study.samples * len(study.scenarios)
     writer = _ChunkWriter()
+    loaded_before = engine.EXECUTABLE_COUNTS["loaded"]
     t_loop = time.perf_counter()
     with _StopRequest() as stop, _progress(total, done_samples, progress) as bar, writer:
         for chunk in todo:
@@ -620,6 +636,7 @@ def _run_chunks(study: Study, out: Path, todo: list[dict[str, Any]], done_sample
     timing["write_s"] = writer.wait_s  # the part of the writing that did not overlap the computation
     timing["loop_s"] = time.perf_counter() - t_loop  # compile + run + columns + write + the rest (dispatch, bar)
     timing["executables"] = len(compiled)
+    timing["executables_loaded"] = engine.EXECUTABLE_COUNTS["loaded"] - loaded_before  # from the store, untraced
     return timing
 
 
