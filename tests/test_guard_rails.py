@@ -221,13 +221,52 @@ def test_a_cached_run_is_bit_identical_to_a_fresh_compile(tmp_path):
     again = _sweep(study, tmp_path / "again", "--cache-dir", str(cache))
     assert again.returncode == 0, again.stderr
     assert _entries(cache) == stored  # ... and read back, not compiled and written again
+    loaded = [json.loads((tmp_path / run / "summary.json").read_text())["timing"]["executables_loaded"]
+              for run in ("first", "again")]
+    assert loaded == [0, 1]  # the repeat run loaded the engine's executable whole from the store (no tracing)
+    # a damaged stored executable is removed and compiled again, with the same landings
+    (entry,) = (cache / "executables").glob("*.bin")
+    truncated = entry.read_bytes()[: entry.stat().st_size // 2]
+    entry.write_bytes(truncated)
+    damaged = _sweep(study, tmp_path / "damaged", "--cache-dir", str(cache))
+    assert damaged.returncode == 0, damaged.stderr
+    assert json.loads((tmp_path / "damaged" / "summary.json").read_text())["timing"]["executables_loaded"] == 0
+    assert len(entry.read_bytes()) > len(truncated) and _entries(cache) == stored  # written again whole
     reference = (tmp_path / "fresh" / "landings.csv").read_bytes()
-    assert (tmp_path / "first" / "landings.csv").read_bytes() == reference
-    assert (tmp_path / "again" / "landings.csv").read_bytes() == reference
+    for run in ("first", "again", "damaged"):
+        assert (tmp_path / run / "landings.csv").read_bytes() == reference
     info = CliRunner().invoke(app, ["--cache-dir", str(cache), "cache", "info"])
     assert info.exit_code == 0 and f"entries: {stored}" in info.output
     cleared = CliRunner().invoke(app, ["--cache-dir", str(cache), "cache", "clear"])
     assert cleared.exit_code == 0 and _entries(cache) == 0
+
+
+def test_the_executable_store_key_follows_the_source_and_refuses_foreign_controllers(monkeypatch):
+    import dataclasses
+
+    from landing_jax import cache
+    from landing_jax.closed_loop import Settings
+    from landing_jax.control import registry
+    from landing_jax.montecarlo import engine
+
+    parts = ("settings", 256)
+    monkeypatch.delenv("XLA_FLAGS", raising=False)
+    key = cache.executable_key(parts)
+    assert cache.executable_key(parts) == key and cache.executable_key(("settings", 512)) != key
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_enable_fast_math=true")
+    assert cache.executable_key(parts) != key  # other XLA flags: another program
+    monkeypatch.delenv("XLA_FLAGS")
+    monkeypatch.setattr(cache, "source_digest", lambda: "an edited source tree")
+    assert cache.executable_key(parts) != key  # an edited package never loads an old executable
+    settings = Settings(mode="rac", dt=0.01, n_steps=10, turbulence_coupling="body", zero_mean_rates=True,
+                        centre_wave_displacement=True, record_every=1, dtype="float32")
+    assert engine._own_code(settings)  # the built-in controllers: stored
+    pid = registry.get("pid")
+    registry.register(pid._replace(name="foreign_pid", law=lambda *args: pid.law(*args)))  # a law defined here
+    try:
+        assert not engine._own_code(dataclasses.replace(settings, descent="foreign_pid"))
+    finally:
+        registry.unregister("foreign_pid")
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from landing_jax import cache
 from landing_jax.analysis import criteria as criteria_mod
 from landing_jax.analysis.criteria import LandingCriteria
 from landing_jax.closed_loop import (
@@ -135,13 +136,16 @@ def compiled_batch(settings: Settings, devices: tuple = ()):
 
 
 _EXECUTABLES: dict[tuple, Any] = {}
+EXECUTABLE_COUNTS = {"compiled": 0, "loaded": 0}  # this process's executables: traced and compiled, or loaded whole
 
 
 def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, float]:
     """The ahead-of-time compiled batch function for ``settings`` and a padded batch of ``batch``.
 
     Compiled once per (settings, batch, parameter shapes) and kept for the process; returns the
-    executable and the seconds spent compiling it now (0.0 when it was cached).
+    executable and the seconds spent compiling (or loading) it now (0.0 when it was kept). Where the
+    command's cache is on (``cache.enable``) it is also stored whole, and a later process loads it without
+    tracing (``cache.load_executable``; keyed on this package's source, the JAX/XLA versions and flags).
     """
     leaves, treedef = jax.tree_util.tree_flatten(params)
     devices = sample_devices(batch)
@@ -149,14 +153,46 @@ def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, flo
     if key in _EXECUTABLES:
         return _EXECUTABLES[key], 0.0
     t0 = time.perf_counter()
-    replicated, split = sample_shardings(batch)
-    abstract = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=replicated), params)
-    fn = jax.jit(compiled_batch(settings, tuple(devices)), out_shardings=split)
-    compiled = fn.lower(abstract, jax.ShapeDtypeStruct((), jnp.uint32, sharding=replicated),
-                        jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=split)).compile(
-                            compiler_options=compiler_options(devices[0].platform, settings.dtype))
+    options = compiler_options(devices[0].platform, settings.dtype)
+    stored = cache.executable_key((key[:4], [(d.platform, d.device_kind, d.id) for d in devices], options))
+    storable = cache.store_enabled() and _own_code(settings)
+    compiled = cache.load_executable(stored, devices) if storable else None  # None unless the store holds it
+    if compiled is None:
+        replicated, split = sample_shardings(batch)
+        abstract = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=replicated),
+                                          params)
+        fn = jax.jit(compiled_batch(settings, tuple(devices)), out_shardings=split)
+
+        def build():
+            return fn.lower(abstract, jax.ShapeDtypeStruct((), jnp.uint32, sharding=replicated),
+                            jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=split)).compile(
+                                compiler_options=options)
+
+        if storable:
+            compiled, fresh = cache.compile_fresh(build)
+            if fresh:
+                cache.save_executable(stored, compiled)
+        else:
+            compiled = build()
+        EXECUTABLE_COUNTS["compiled"] += 1
+    else:
+        EXECUTABLE_COUNTS["loaded"] += 1
     _EXECUTABLES[key] = compiled
     return compiled, time.perf_counter() - t0
+
+
+def _own_code(settings: Settings) -> bool:
+    """Whether every function the program traces is this package's (whose source digest keys the executable
+    store): not for a controller registered from outside it."""
+    from landing_jax.control import registry
+
+    for name in (settings.approach, settings.descent):
+        controller = registry.get(name)
+        functions = (controller.gains_type, controller.init_state, controller.law, controller.fastest_mode,
+                     controller.estimates, controller.project)
+        if not all(getattr(f, "__module__", "").startswith("landing_jax.") for f in functions):
+            return False
+    return True
 
 
 def sample_devices(batch: int | None = None) -> list:
@@ -225,6 +261,9 @@ def deck_frame(position: np.ndarray, vessel_euler: np.ndarray) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
+_STATUS_OBJECTS = np.array([STATUS_NAMES[code] for code in range(len(STATUS_NAMES))], dtype=object)  # by code
+
+
 def outcome_columns(outcome: Outcome, scenario: str, indices: np.ndarray,
                     setpoint: np.ndarray, criteria: LandingCriteria | None = None) -> dict[str, np.ndarray]:
     """Per-sample result columns (``COLUMNS``) of a batch.
@@ -243,7 +282,7 @@ def outcome_columns(outcome: Outcome, scenario: str, indices: np.ndarray,
     columns = {
         "scenario": np.full(len(indices), scenario, dtype=object),
         "sample": np.asarray(indices, np.int64),
-        "status": np.array([STATUS_NAMES[int(s)] for s in outcome.status], dtype=object),
+        "status": _STATUS_OBJECTS[np.asarray(outcome.status, np.intp)],
         "x": pos[:, 0], "y": pos[:, 1], "radius": np.hypot(pos[:, 0], pos[:, 1]),
         "x_deck": deck[:, 0], "y_deck": deck[:, 1],
         "touchdown_time": np.where(landed, td.time, np.nan),
