@@ -16,16 +16,9 @@ import pytest
 
 pytest.importorskip("numba")
 
-from landing_jax import config as cfg  # noqa: E402
+from benchmarks._against_engine import MISSION, TOLERANCE, landing_point_difference  # noqa: E402
 from landing_jax import rng  # noqa: E402
 from landing_jax.baselines import numba_loop as nbl  # noqa: E402
-from landing_jax.baselines import numpy_loop as nl  # noqa: E402
-from landing_jax.closed_loop import LANDED, build  # noqa: E402
-from landing_jax.montecarlo import engine  # noqa: E402
-
-TOLERANCE = {"float64": 1e-6, "float32": 1e-4}
-MISSION = ['simulation.mode="mission"', 'initial.start="explicit"', "simulation.duration_s=30.0",
-           'mission.descent_trigger="dwell"', "wind.steady=0.5", "wind.sigma=8.0"]
 
 
 def test_noise_is_the_engines_draw():
@@ -39,24 +32,10 @@ def test_noise_is_the_engines_draw():
     assert ulp.max() <= 2
 
 
-def check_against_engine(overrides: list[str], dtype: str, indices) -> float:
-    params, settings = build(cfg.load_config(None, [*overrides, f'simulation.dtype="{dtype}"']))
-    out = engine.run_batch(params, settings, 0, np.asarray(indices))
-    carry, timing = nbl.simulate(params, settings, 0, indices)
-    assert timing["run_s"] > 0
-    assert np.array_equal(np.asarray(out.status), carry.status)
-    assert np.all(carry.status == LANDED)
-    td = out.touchdown
-    expected = np.stack([td.rel_position[:, 0], td.rel_position[:, 1], td.time], axis=1)
-    np.testing.assert_allclose(carry.descent_time, out.descent_time, atol=TOLERANCE[dtype])
-    np.testing.assert_array_equal(carry.descent_by_timeout, np.asarray(out.descent_by_timeout))
-    return float(np.max(np.abs(nl.landing_points(carry) - expected)))
-
-
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
 def test_mission_landing_points_match_the_engine(dtype):
     jax.config.update("jax_enable_x64", True)
-    diff = check_against_engine(MISSION, dtype, [0, 1, 2])
+    diff = landing_point_difference(nbl.simulate, MISSION, dtype, [0, 1, 2])
     print(f"numba vs engine, {dtype}: max |landing point difference| {diff:.3g}")
     assert diff < TOLERANCE[dtype], diff
 
@@ -66,7 +45,7 @@ def test_force_coupling_with_dispersion_matches_the_engine():
     overrides = ["simulation.duration_s=1.5", "vessel.sea_state=6", "dispersion.mass_fraction=0.1",
                  "dispersion.inertia_fraction=0.1", "dispersion.drag_fraction=0.2",
                  'options.turbulence_coupling="force"']
-    assert check_against_engine(overrides, "float64", [3, 4]) < TOLERANCE["float64"]
+    assert landing_point_difference(nbl.simulate, overrides, "float64", [3, 4]) < TOLERANCE["float64"]
 
 
 def test_bench_measures_numba_on_the_benchmark_workload():

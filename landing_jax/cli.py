@@ -48,7 +48,7 @@ UnstableOpt = Annotated[bool, typer.Option(
     "--allow-unstable", help="Run gains that break the stability conditions of Theorems 1-2 (with a warning).")]
 RayOpt = Annotated[str | None, typer.Option(
     "--ray", help="Run the chunks as Ray tasks on the cluster at this address ('local': start one here); "
-                  "the results are written here (the [ray] extra).")]
+                  "the results are written here (the \\[ray] extra).")]
 
 
 def _ray_address(ray: str | None) -> str | None:
