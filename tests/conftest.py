@@ -93,9 +93,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def cli_subprocess_env(cache_dir: Path) -> dict[str, str]:
     """The environment of a ``landing_jax.cli`` subprocess: this one without JAX/XLA settings, on the CPU,
-    with JAX's persistent cache in ``cache_dir`` so that only the first subprocess compiles."""
+    with the command's cache (JAX's and the executable store) in ``cache_dir`` so that only the first
+    subprocess compiles and the others load the engine's executables without tracing."""
     env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_", "XLA_"))}
-    env.update(JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(cache_dir),
+    env.update(JAX_PLATFORMS="cpu", LANDING_JAX_CACHE_DIR=str(cache_dir),
                JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
     return env
 
@@ -135,7 +136,18 @@ SLOW_TESTS = {
 }
 
 
+# The modules that take longest (serial seconds on the 2-core CI machine, heaviest first) run first, so that
+# the README's two pytest-xdist workers (``-n 2 --dist loadfile``: one module per worker at a time) do not end
+# with one of them alone on a long module (longest-processing-time-first order). Other modules follow in
+# their usual order; within a module the order is unchanged.
+HEAVY_FIRST = ["test_controllers", "test_sensitivity", "test_studies", "test_montecarlo", "test_closed_loop",
+               "test_reproduce", "test_guard_rails", "test_seas", "test_kill_resume", "test_ray_sweep",
+               "test_multihost", "test_float64_chunks", "test_envelope", "test_reliability", "test_sharding"]
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.module.__name__.rsplit(".", 1)[-1] in SLOW_MODULES or item.originalname in SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
+    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(item.module.__name__.rsplit(".", 1)[-1], len(rank)))  # stable

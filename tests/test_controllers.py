@@ -143,21 +143,24 @@ def test_baseline_tilt_limit_is_reached_and_respected(name):
     assert np.abs(np.asarray(states.quad.euler)[:, :2]).max() < max_tilt + 0.15
 
 
-@pytest.mark.parametrize("name,gain", [("pid", "kp_vel_xy"), ("pid", "ki_vel_z"), ("geometric", "k_v")])
-def test_baseline_gain_gradient_matches_float64_finite_differences(name, gain):
+@pytest.mark.parametrize("name,gains", [("pid", ("kp_vel_xy", "ki_vel_z")), ("geometric", ("k_v",))])
+def test_baseline_gain_gradient_matches_float64_finite_differences(name, gains):
     study = load_study(None, ['simulation.dtype="float64"', "simulation.duration_s=3.0",
                               f"controller.descent={name}"])
     scenario = study.scenarios[0]  # w1_ss2, hover start, descent
     params, settings = engine.scenario_model(scenario, mode="rac")
-    keys = [f"controller.{name}.{gain}"]
+    keys = [f"controller.{name}.{gain}" for gain in gains]
     spec = sens.MetricSpec("mean_sq_radius")
-    j = sens.objective(params, settings, keys, spec, 0, np.arange(3), checkpointed=False)
+    j = jax.jit(sens.objective(params, settings, keys, spec, 0, np.arange(3), checkpointed=False))
     value = sens.get_values(params, keys)
-    grad = jax.jit(jax.grad(j))(value)
-    h = 1e-4 * float(value[0])
-    fd = (float(j(value + h)) - float(j(value - h))) / (2 * h)
-    assert abs(fd) > 1e-6
-    np.testing.assert_allclose(float(grad[0]), fd, rtol=2e-4)
+    grad = np.asarray(jax.jit(jax.grad(j))(value))  # every gain's derivative from one reverse pass
+    for i, gain in enumerate(gains):  # central differences, one gain at a time, through one compiled forward
+        h = 1e-4 * float(value[i])
+        step = np.zeros(len(gains))
+        step[i] = h
+        fd = (float(j(value + step)) - float(j(value - step))) / (2 * h)
+        assert abs(fd) > 1e-6, gain
+        np.testing.assert_allclose(float(grad[i]), fd, rtol=2e-4, err_msg=gain)
 
 
 def test_registry_errors_are_one_line_config_errors():
