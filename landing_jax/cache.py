@@ -170,11 +170,14 @@ def save_executable(key: str, compiled: Any) -> None:
 
 
 def info(path: Path | None) -> dict:
-    """``{"path", "enabled", "entries", "bytes"}`` of a cache directory."""
+    """``{"path", "enabled", "entries", "executables", "bytes"}`` of a cache directory (``entries`` counts
+    every file, ``executables`` those of the executable store)."""
     if path is None:
-        return {"path": None, "enabled": False, "entries": 0, "bytes": 0}
+        return {"path": None, "enabled": False, "entries": 0, "executables": 0, "bytes": 0}
     files = [p for p in path.rglob("*") if p.is_file()] if path.is_dir() else []
-    return {"path": str(path), "enabled": True, "entries": len(files), "bytes": sum(p.stat().st_size for p in files)}
+    stored = sum(1 for p in files if p.parent.name == EXECUTABLES and p.suffix == ".bin")
+    return {"path": str(path), "enabled": True, "entries": len(files), "executables": stored,
+            "bytes": sum(p.stat().st_size for p in files)}
 
 
 def clear(path: Path | None) -> int:

@@ -834,7 +834,8 @@ def use_host_devices() -> None:
 def cache_command(
     action: Annotated[str, typer.Argument(help="info (location, entries, size) or clear.")] = "info",
 ) -> None:
-    """Show (info) or empty (clear) JAX's persistent compilation cache used by every command."""
+    """Show (info) or empty (clear) the compilation cache used by every command (JAX's persistent cache and
+    the executable store)."""
     from landing_jax import cache
 
     if action not in ("info", "clear"):
@@ -847,7 +848,8 @@ def cache_command(
     if not data["enabled"]:
         typer.echo("cache: off (--no-cache or LANDING_JAX_CACHE_DIR=off)")
         return
-    typer.echo(f"cache: {data['path']}\nentries: {data['entries']}\nsize: {data['bytes'] / 2**20:.1f} MB")
+    typer.echo(f"cache: {data['path']}\nentries: {data['entries']}\nexecutables: {data['executables']} "
+               f"(stored whole, loaded without tracing)\nsize: {data['bytes'] / 2**20:.1f} MB")
 
 
 def main() -> None:  # pragma: no cover

@@ -136,18 +136,7 @@ SLOW_TESTS = {
 }
 
 
-# The modules that take longest (serial seconds on the 2-core CI machine, heaviest first) run first, so that
-# the README's two pytest-xdist workers (``-n 2 --dist loadfile``: one module per worker at a time) do not end
-# with one of them alone on a long module (longest-processing-time-first order). Other modules follow in
-# their usual order; within a module the order is unchanged.
-HEAVY_FIRST = ["test_controllers", "test_sensitivity", "test_studies", "test_montecarlo", "test_closed_loop",
-               "test_reproduce", "test_guard_rails", "test_seas", "test_kill_resume", "test_ray_sweep",
-               "test_multihost", "test_float64_chunks", "test_envelope", "test_reliability", "test_sharding"]
-
-
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.module.__name__.rsplit(".", 1)[-1] in SLOW_MODULES or item.originalname in SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
-    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
-    items.sort(key=lambda item: rank.get(item.module.__name__.rsplit(".", 1)[-1], len(rank)))  # stable

@@ -236,7 +236,7 @@ def test_a_cached_run_is_bit_identical_to_a_fresh_compile(tmp_path):
     for run in ("first", "again", "damaged"):
         assert (tmp_path / run / "landings.csv").read_bytes() == reference
     info = CliRunner().invoke(app, ["--cache-dir", str(cache), "cache", "info"])
-    assert info.exit_code == 0 and f"entries: {stored}" in info.output
+    assert info.exit_code == 0 and f"entries: {stored}" in info.output and "executables: 1 " in info.output
     cleared = CliRunner().invoke(app, ["--cache-dir", str(cache), "cache", "clear"])
     assert cleared.exit_code == 0 and _entries(cache) == 0
 
