@@ -22,6 +22,7 @@ not load is removed and the program compiled as usual.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
@@ -85,6 +86,21 @@ def source_digest() -> str:
     return digest.hexdigest()
 
 
+@functools.lru_cache(maxsize=1)
+def _host_cpu() -> str:
+    """The host CPU's model and instruction-set flags (Linux ``/proc/cpuinfo``; else ``platform``): an XLA:CPU
+    executable is compiled for the host's features, so a cache directory shared by different hosts keeps
+    one entry per kind of CPU."""
+    import platform
+
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return f"{platform.machine()} {platform.processor()}"
+    wanted = ("model name", "flags", "Features", "CPU part")
+    return "\n".join(sorted({line for line in lines if line.split(":", 1)[0].strip() in wanted}))
+
+
 def executable_key(parts: tuple) -> str:
     """The store's file name for an engine key ``parts`` (its repr), with everything else the traced
     program depends on (module docstring)."""
@@ -92,7 +108,7 @@ def executable_key(parts: tuple) -> str:
     import jaxlib
     import numpy as np
 
-    environment = (source_digest(), jax.__version__, jaxlib.__version__, np.__version__,
+    environment = (source_digest(), jax.__version__, jaxlib.__version__, np.__version__, _host_cpu(),
                    sorted((k, repr(v)) for k, v in jax.config.values.items()), os.environ.get("XLA_FLAGS", ""))
     return hashlib.sha256(repr((environment, parts)).encode()).hexdigest()
 
@@ -143,8 +159,9 @@ def load_executable(key: str, devices: list) -> Any | None:
         return serialize_executable.deserialize_and_load(
             payload, jax.tree_util.tree_structure(in_template), jax.tree_util.tree_structure(out_template),
             execution_devices=devices)
-    except Exception:  # damaged, or written by another build: compile instead
-        path.unlink(missing_ok=True)
+    except Exception:  # damaged, or written by another build or host: compile instead
+        with contextlib.suppress(OSError):
+            path.unlink(missing_ok=True)
         return None
 
 
@@ -165,8 +182,9 @@ def save_executable(key: str, compiled: Any) -> None:
     # the tree structures are not picklable; their classes are: keep a template with 0 for each leaf
     templates = tuple(jax.tree_util.tree_unflatten(t, [0] * t.num_leaves) for t in (in_tree, out_tree))
     blob = zlib.compress(pickle.dumps((payload, *templates), protocol=pickle.HIGHEST_PROTOCOL), 1)
-    _EXECUTABLES_DIR.mkdir(parents=True, exist_ok=True)
-    atomic_write(_EXECUTABLES_DIR / f"{key}.bin", lambda handle: handle.write(blob))
+    with contextlib.suppress(OSError):  # a read-only or full cache directory: the run goes on unstored
+        _EXECUTABLES_DIR.mkdir(parents=True, exist_ok=True)
+        atomic_write(_EXECUTABLES_DIR / f"{key}.bin", lambda handle: handle.write(blob))
 
 
 def info(path: Path | None) -> dict:

@@ -241,6 +241,29 @@ def test_a_cached_run_is_bit_identical_to_a_fresh_compile(tmp_path):
     assert cleared.exit_code == 0 and _entries(cache) == 0
 
 
+def test_the_executable_store_round_trips_and_survives_bad_entries_and_directories(tmp_path, monkeypatch):
+    import jax
+    import jax.numpy as jnp
+
+    from landing_jax import cache
+
+    compiled = jax.jit(lambda x: jnp.sin(x) * 2.0).lower(jnp.zeros(5)).compile()
+    x = jnp.linspace(0.0, 1.0, 5)
+    store = tmp_path / "executables"
+    monkeypatch.setattr(cache, "_EXECUTABLES_DIR", store)
+    cache.save_executable("k", compiled)
+    loaded = cache.load_executable("k", jax.local_devices()[:1])
+    np.testing.assert_array_equal(np.asarray(loaded(x)), np.asarray(compiled(x)))  # the same program, untraced
+    assert cache.load_executable("other", jax.local_devices()[:1]) is None
+    (store / "k.bin").write_bytes(b"not an executable")
+    assert cache.load_executable("k", jax.local_devices()[:1]) is None and not (store / "k.bin").exists()
+    blocked = tmp_path / "a_file"
+    blocked.write_text("")
+    monkeypatch.setattr(cache, "_EXECUTABLES_DIR", blocked / "executables")  # cannot be created
+    cache.save_executable("k", compiled)  # no error: the run goes on unstored
+    assert cache.load_executable("k", jax.local_devices()[:1]) is None
+
+
 def test_the_executable_store_key_follows_the_source_and_refuses_foreign_controllers(monkeypatch):
     import dataclasses
 
