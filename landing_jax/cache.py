@@ -16,8 +16,9 @@ Python for the closed loop, every run), the command keeps the engine's executabl
 ``executables/`` (``save_executable`` / ``load_executable``): a repeat run loads one without tracing. Its key
 is everything the traced program depends on besides the engine's own key (settings, batch, parameter
 shapes, devices): a digest of this package's source and data files, the jax, jaxlib and NumPy versions,
-every ``jax.config`` flag, ``XLA_FLAGS`` and the compiler options. Any change is a miss; an entry that does
-not load is removed and the program compiled as usual.
+the host CPU's model and flags, every ``jax.config`` flag, ``XLA_FLAGS`` and the compiler options. Any change
+is a miss; an entry that does not load is removed and the program compiled as usual; a directory that cannot
+be written only skips storing.
 """
 
 from __future__ import annotations
