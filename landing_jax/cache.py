@@ -9,7 +9,7 @@ run). The command turns the cache on by default in the platform's per-user cache
 Where (first match wins): the ``--cache-dir`` / ``--no-cache`` options of ``landing-jax``;
 ``LANDING_JAX_CACHE_DIR`` (``off`` disables); JAX's own ``JAX_COMPILATION_CACHE_DIR``; the default.
 A loaded executable is the one that was compiled, so results are bit-identical to a fresh compile
-(``tests/test_cache.py``). The library itself (``import landing_jax``) never turns the cache on.
+(``tests/test_guard_rails.py``). The library itself (``import landing_jax``) never turns the cache on.
 
 Beside JAX's cache, which still traces and lowers a program before it looks the executable up (about 2 s of
 Python for the closed loop, every run), the command keeps the engine's executables themselves under

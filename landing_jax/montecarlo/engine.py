@@ -136,7 +136,7 @@ def compiled_batch(settings: Settings, devices: tuple = ()):
 
 
 _EXECUTABLES: dict[tuple, Any] = {}
-EXECUTABLE_COUNTS = {"compiled": 0, "loaded": 0}  # this process's executables: traced and compiled, or loaded whole
+EXECUTABLE_COUNTS = {"loaded": 0}  # executables this process loaded whole from the store (not traced)
 
 
 def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, float]:
@@ -174,7 +174,6 @@ def executable(params: Params, settings: Settings, batch: int) -> tuple[Any, flo
                 cache.save_executable(stored, compiled)
         else:
             compiled = build()
-        EXECUTABLE_COUNTS["compiled"] += 1
     else:
         EXECUTABLE_COUNTS["loaded"] += 1
     _EXECUTABLES[key] = compiled
