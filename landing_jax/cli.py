@@ -37,11 +37,31 @@ class _OneLineErrors(TyperGroup):
         sys.exit(result if isinstance(result, int) else 0)
 
 
+def _hide_flag_types() -> None:
+    """Boolean flags show no ``<bool>`` type in the help (``--no-plots``, ``--help``): they take no value."""
+    from typer.core import TyperOption
+
+    shown = getattr(TyperOption, "display_type_rich", None)
+    if shown is None or getattr(shown, "_flags_hidden", False):  # another typer: its own help is kept
+        return
+
+    def display_type_rich(self, ctx):
+        return None if getattr(self, "is_flag", False) else shown(self, ctx)
+
+    display_type_rich._flags_hidden = True
+    TyperOption.display_type_rich = display_type_rich
+
+
+_hide_flag_types()
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, cls=_OneLineErrors,
                   help="Monte-Carlo engine for quadrotor landing on a vessel (saturated adaptive SMC).")
 
 ConfigArg = Annotated[Path | None, typer.Argument(help="TOML config; omitted = the built-in default.")]
-SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a key: section.key=value.")]
+SetOpt = Annotated[list[str] | None, typer.Option(
+    "--set", metavar="KEY=VALUE",
+    help="Set a config key, e.g. --set vessel.sea_state=5; repeat it for more keys. VALUE is TOML: 0.5, true, "
+         "\"spectrum\", [0, 0, 0.5] (a bare word is a string). `landing-jax config show` prints every key.")]
 SeedOpt = Annotated[int | None, typer.Option("--seed", help="Master seed (default: simulation.seed).")]
 X64Opt = Annotated[bool, typer.Option("--x64", help="Run in float64 (same as simulation.dtype=float64).")]
 UnstableOpt = Annotated[bool, typer.Option(
@@ -87,6 +107,44 @@ def fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+def _check_set_syntax(set_: list[str] | None, config: Path | None = None) -> None:
+    """``--set KEY VALUE`` (a space for the ``=``): one line that shows the form meant, before the VALUE is
+    taken for the CONFIG argument."""
+    for text in set_ or []:
+        if "=" not in text:
+            value = f"={config}" if config is not None and not config.exists() else "=VALUE"
+            fail(f"--set '{text}' must look like KEY=VALUE (did you mean --set {text}{value}?)")
+
+
+def out_dir(path: Path, option: str = "--out") -> Path:
+    """``path`` as an output directory: refused (one line, exit 2) when it is a file."""
+    if path.exists() and not path.is_dir():
+        fail(f"{option} '{path}' is a file, not a directory")
+    return path
+
+
+def in_dir(path: Path, what: str) -> Path:
+    """``path`` as an input directory: refused when missing or a file."""
+    if not path.exists():
+        fail(f"{what} '{path}' does not exist")
+    if not path.is_dir():
+        fail(f"{what} '{path}' is a file, not a directory")
+    return path
+
+
+def out_file(path: Path, option: str = "--out") -> Path:
+    """``path`` as an output file: refused when it is a directory."""
+    if path.is_dir():
+        fail(f"{option} '{path}' is a directory, not a file")
+    return path
+
+
+def status_line(message: str) -> None:
+    """A status line on a terminal (stderr) before long work that prints nothing, e.g. a compile."""
+    if sys.stderr.isatty():
+        typer.echo(message, err=True)
+
+
 def _extra(set_: list[str] | None, seed: int | None, x64: bool) -> list[str]:
     extra = list(set_ or [])
     if seed is not None:
@@ -96,9 +154,22 @@ def _extra(set_: list[str] | None, seed: int | None, x64: bool) -> list[str]:
     return extra
 
 
-def _config(config: Path | None, overrides: list[str] | None, seed: int | None, x64: bool):
+def _overrides(set_: list[str] | None, seed: int | None, x64: bool, config: Path | None, command: str) -> list[str]:
+    """The ``--set`` / ``--seed`` / ``--x64`` overrides of ``command``, after the syntax and command-key checks."""
+    from landing_jax.config import check_command_keys
+
+    _check_set_syntax(set_, config)
     try:
-        return load_config(config, _extra(overrides, seed, x64))
+        check_command_keys(command, [t.split("=", 1)[0].strip() for t in set_ or []])
+    except ConfigError as err:
+        fail(str(err))
+    return _extra(set_, seed, x64)
+
+
+def _config(config: Path | None, overrides: list[str] | None, seed: int | None, x64: bool, command: str):
+    extra = _overrides(overrides, seed, x64, config, command)
+    try:
+        return load_config(config, extra)
     except ConfigError as err:
         fail(str(err))
 
@@ -148,17 +219,27 @@ def simulate(
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")] = False,
     allow_unstable: UnstableOpt = False,
 ) -> None:
-    """Run one trajectory; write trajectory.npz, summary.json and figures to --out."""
-    cfg = _config(config, set_, seed, x64)
+    """Run one trajectory; write trajectory.npz, summary.json and figures to --out (a new or empty directory)."""
+    cfg = _config(config, set_, seed, x64, command="simulate")
     _check_stability({"": cfg}, allow_unstable, record=True)
+    out_dir(out)
+    if out.is_dir() and any(out.iterdir()):
+        held = sorted(p.name for p in out.iterdir())
+        shown = ", ".join(held[:3]) + (", ..." if len(held) > 3 else "")
+        fail(f"--out '{out}' already holds {len(held)} file(s) ({shown}); "
+             "choose a new directory or remove it")
     from landing_jax.simulate import simulate as run
 
+    status_line("compiling the recorded rollout (10-30 s the first time on 2 cores; cached afterwards) ...")
     try:
         summary = run(cfg, out, plots=not no_plots)
     except OSError as err:
         fail(f"cannot write to '{out}': {err.strerror or err}")
-    shown = {k: summary[k] for k in ("status", "final_relative_position", "touchdown") if k in summary}
+    shown = {k: summary[k] for k in ("status", "safe", "fail_reason", "final_relative_position", "touchdown")
+             if k in summary}
     typer.echo(json.dumps(shown))
+    typer.echo("verdict: safe landing" if summary["safe"] else
+               f"verdict: not safe ({summary['fail_reason']}; the limits are [landing_criteria])")
     typer.echo(f"wrote {out}/trajectory.npz, {out}/summary.json and {len(summary.get('figures', []))} figures")
 
 
@@ -207,10 +288,11 @@ def sweep(
             fail(f"--distributed: cannot initialise jax.distributed: {str(err).splitlines()[0]}")
     from landing_jax.montecarlo.study import load_study
 
-    extra = _extra(set_, seed, x64)
+    extra = _overrides(set_, seed, x64, config, "sweep")
     for name, value in (("--samples", samples), ("--chunk-size", chunk_size)):
         if value is not None and value < 1:
             fail(f"{name} must be at least 1; got {value}")
+    out_dir(out)
     try:
         study = load_study(config, extra, samples=samples, chunk_size=chunk_size)
     except ConfigError as err:
@@ -242,12 +324,16 @@ def sweep(
         typer.echo(f"{name:22s} landed {s['landed']:5d}/{s['samples']:<5d} diverged {s['diverged']:3d} "
                    f"r50 {_fmt(s['r50'])} m  r95 {_fmt(s['r95'])} m  "
                    f"in 0.2 m {_fmt(within['0.2']['fraction'])}  in 0.45 m {_fmt(within['0.45']['fraction'])}")
+        typer.echo(f"{'':22s} {verdict_text(s)}")
     t = summary["timing"]
     n_figures = len(summary.get("figures", []))
     tables = f"{out}/landings/" + (", landings.csv" if summary["landings"]["csv"] else "")
     typer.echo(f"wrote {tables}, {out}/summary.json and {n_figures} figures "
                f"(compile {t['compile_s']:.1f} s for {t['executables']} executable(s), "
                f"run {t['run_s']:.1f} s, wall {t['wall_s']:.1f} s)")
+
+
+CELLS_SHOWN = 40  # envelope cells printed with their verdict (all of them are in envelope.csv)
 
 
 @app.command()
@@ -282,13 +368,24 @@ def envelope(
             fail(f"{name} must be at least 1; got {value}")
     if not 0.0 < level < 1.0:
         fail(f"--level must be between 0 and 1; got {level}")
+    for text in axis or []:
+        if "=" not in text:
+            values = f"={config}" if config is not None and not config.exists() else "=VALUES"
+            fail(f"--axis '{text}' must look like KEY=VALUES (did you mean --axis {text}{values}?)")
+    out_dir(out)
     try:
         axes = [env.parse_axis(a) for a in axis or []]
-        study = env.build_study(config, _extra(set_, seed, x64), axes, samples, chunk_size, max_samples)
+        extra = _overrides(set_, seed, x64, config, "envelope")
+        study = env.build_study(config, extra, axes, samples, chunk_size, max_samples)
     except ConfigError as err:
         fail(str(err))
     _check_study(study, allow_unstable)
     n_cells = len(study.scenarios)
+    unreachable = reachable_level(study.samples) < level
+    if unreachable:
+        typer.echo(f"warning: {study.samples} samples per cell give a Wilson 95 % lower bound of at most "
+                   f"{reachable_level(study.samples):.3f} (all safe), below --level {level:g}: no cell can enter the "
+                   f"envelope; --level {level:g} needs at least {samples_for_level(level)} samples per cell", err=True)
     if dry_run:
         try:
             p = env.describe_plan(study, axes, out, resume)
@@ -319,8 +416,15 @@ def envelope(
     n = sum(r["samples"] for r in result["rows"])
     inside = sum(1 for r in result["rows"] if r["p_safe_lo"] >= level)
     t = result["timing"]
+    rows = result["rows"]
+    for row in rows[:CELLS_SHOWN]:
+        cell = ", ".join(f"{a.key} = {row[a.key]:g}" for a in axes)
+        typer.echo(f"{cell}: {verdict_text(row)}")
+    if len(rows) > CELLS_SHOWN:
+        typer.echo(f"... and {len(rows) - CELLS_SHOWN} more cells in {out}/envelope.csv")
     typer.echo(f"{n_cells} cells x {study.samples} samples: {safe}/{n} safe; {inside} cell(s) with the Wilson lower "
-               f"bound >= {level:g}")
+               f"bound >= {level:g}" + (f" (unreachable with {study.samples} samples per cell: "
+                                       f"{samples_for_level(level)} needed)" if unreachable else ""))
     typer.echo(f"wrote {out}/envelope.csv, {out}/envelope.json and {len(result.get('figures', []))} figures "
                f"(compile {t['compile_s']:.1f} s for {t['executables']} executable(s), run {t['run_s']:.1f} s, "
                f"wall {t['wall_s']:.1f} s, peak RSS {result['peak_rss_mb']:.0f} MB)")
@@ -342,6 +446,10 @@ def envelope_compare(
 
     if level is not None and not 0.0 < level < 1.0:
         fail(f"--level must be between 0 and 1; got {level}")
+    in_dir(base, "envelope directory")
+    in_dir(other, "envelope directory")
+    if out is not None:
+        out_dir(out)
     try:
         result = env.compare_envelopes(base, other, level)
     except ConfigError as err:
@@ -366,6 +474,43 @@ def _interrupted(out: Path, study) -> None:
     typer.echo(f"interrupted: {len(_chunks_present(out, chunks))} of {len(chunks)} chunks saved in {out}; "
                "rerun with --resume", err=True)
     raise typer.Exit(130) from None
+
+
+def leading_fail_reason(reasons: dict[str, int]) -> tuple[str, int] | None:
+    """The most frequent reason a sample was not safe (``none`` aside), or None when every sample was safe."""
+    failed = {r: n for r, n in reasons.items() if r != "none" and n > 0}
+    return max(failed.items(), key=lambda item: item[1]) if failed else None
+
+
+def verdict_text(s: dict) -> str:
+    """``P(safe) 0.312 [0.181, 0.480] (10/32 safe); leading fail reason: deck_inclination (22)`` of a
+    scenario's summary (or an envelope row: ``safe``, ``samples``, ``p_safe``, ``p_safe_lo/hi``, ``n_<reason>``)."""
+    if "p_safe" in s and isinstance(s["p_safe"], dict):
+        p, (lo, hi) = s["p_safe"]["fraction"], s["p_safe"]["ci95"]
+        reasons = s.get("fail_reasons", {})
+    else:
+        p, lo, hi = s["p_safe"], s["p_safe_lo"], s["p_safe_hi"]
+        reasons = {k[2:]: int(v) for k, v in s.items() if k.startswith("n_")}
+    lead = leading_fail_reason(reasons)
+    tail = f"leading fail reason: {lead[0]} ({lead[1]})" if lead else "no sample failed"
+    counts = f"{int(s['safe'])}/{int(s['samples'])} safe"
+    return f"P(safe) {_fmt(p)} [{_fmt(lo)}, {_fmt(hi)}] ({counts}, Wilson 95 %); {tail}"
+
+
+def reachable_level(samples: int, z: float = 1.959963984540054) -> float:
+    """The largest Wilson 95 % lower bound that ``samples`` samples can give: that of ``samples``/``samples``
+    safe, ``n / (n + z^2)``."""
+    return samples / (samples + z * z)
+
+
+def samples_for_level(level: float, z: float = 1.959963984540054) -> int:
+    """The fewest samples per cell whose all-safe Wilson 95 % lower bound reaches ``level``."""
+    import math
+
+    n = max(1, math.ceil(z * z * level / (1.0 - level)))
+    while reachable_level(n, z) < level:  # round-off at the ceiling
+        n += 1
+    return n
 
 
 def _fmt(x) -> str:
@@ -400,6 +545,8 @@ def plot(directory: Annotated[Path, typer.Argument(help="A sweep output director
     from landing_jax.montecarlo.driver import SweepError, read_landings
     from landing_jax.plotting.montecarlo import plot_sweep
 
+    if directory.exists() and not directory.is_dir():
+        fail(f"sweep directory '{directory}' is a file, not a directory")
     try:
         summary = json.loads((directory / "summary.json").read_text())
         landings = read_landings(directory)
@@ -477,8 +624,11 @@ def sensitivity(
     if samples < 1:
         fail(f"--samples must be at least 1; got {samples}")
     spec = _metric_spec(metric, radius, speed_ref, speed_weight, attitude_weight, attitude_ref)
-    chosen = _scenario(config, scenario, _extra(set_, seed, x64))
+    out_dir(out)
+    chosen = _scenario(config, scenario, _overrides(set_, seed, x64, config, "sensitivity"))
     names = [n.strip() for n in params.split(",") if n.strip()] if params else list(RAC_GAINS)
+    status_line("compiling the metric and its gradient (about a minute the first time on 2 cores; cached "
+                "afterwards) ...")
     try:
         result = run_sensitivity(chosen, names, spec, samples, check=check, mode=mode)
     except ConfigError as err:
@@ -530,8 +680,11 @@ def sensitivity_study(
     for name, value, low in (("--samples", samples, 1), ("--check-count", check_count, 0)):
         if value < low:
             fail(f"{name} must be at least {low}; got {value}")
+    out_dir(out)
+    extra = [*_overrides(set_, seed, False, config, "sensitivity-study"), 'simulation.dtype="float64"']
+    status_line("compiling the metrics and their gradients per scenario (minutes the first time on 2 cores) ...")
     try:
-        study = load_study(config, [*_extra(set_, seed, False), 'simulation.dtype="float64"'])
+        study = load_study(config, extra)
         names = [n.strip() for n in params.split(",") if n.strip()] if params else study_parameters(study)
         result = run_sensitivity_study(study, samples, names, check_count=check_count,
                                        log=lambda message: typer.echo(message, err=True))
@@ -646,8 +799,11 @@ def tune(
     if not learning_rate > 0:
         fail(f"--learning-rate must be positive; got {learning_rate}")
     spec = _metric_spec(metric, radius, speed_ref, speed_weight, attitude_weight, attitude_ref)
-    extra = _extra(set_, seed, x64)
+    out_dir(out)
+    extra = _overrides(set_, seed, x64, config, "tune")
     chosen = _tune_selection(config, scenario, all_scenarios, extra)
+    status_line("compiling the objective's gradient and the held-out evaluation (about a minute the first time "
+                "on 2 cores; cached afterwards) ...")
     names = [n.strip() for n in params.split(",") if n.strip()] if params else ["k5", "k6", "k7", "k8"]
     try:
         result = run_tuning(chosen, names, spec, samples, test_samples, steps, learning_rate,
@@ -718,9 +874,13 @@ def tuning_study(
         fail(f"--learning-rate must be positive; got {learning_rate}")
     spec = _metric_spec(metric, radius, speed_ref, speed_weight, attitude_weight, attitude_ref)
     names = [n.strip() for n in params.split(",") if n.strip()]
+    out_dir(out)
+    out_file(tuned_config, "--tuned-config")
+    status_line("compiling the objective's gradient and the evaluation sweeps (minutes the first time on 2 cores) ...")
     try:
         report = run_tuning_study(config, names, spec, samples, steps, learning_rate, eval_samples, out,
-                                  tuned_config, weights=_weights(weight), overrides=_extra(set_, seed, False),
+                                  tuned_config, weights=_weights(weight),
+                                  overrides=_overrides(set_, seed, False, config, "tuning-study"),
                                   log=lambda message: typer.echo(message, err=True))
     except (ConfigError, SweepError) as err:
         fail(str(err))
@@ -759,6 +919,7 @@ def bench(
     """Throughput benchmark: the engine against NumPy, SciPy and diffrax; writes bench.json and plots."""
     from landing_jax.bench import BenchError, MissingExtra, run_bench
 
+    out_dir(out)
     try:
         run_bench(quick, out, echo=typer.echo)
     except MissingExtra as err:
@@ -783,6 +944,7 @@ def reproduce(
 
     if samples < 1:
         fail(f"--samples must be at least 1; got {samples}")
+    out_dir(out)
     try:
         report = run(out, samples=samples, seed=seed, progress=not no_progress,
                      log=lambda message: typer.echo(message, err=True))
@@ -806,6 +968,7 @@ def rao(
     """Regenerate the default vessel's response operators with Capytaine (optional extra: hydro)."""
     from landing_jax.hydro import HydroUnavailable, write_rao_table
 
+    out_file(out)
     try:
         write_rao_table(out, panel, roll_damping, echo=typer.echo)
     except (HydroUnavailable, ValueError) as err:
@@ -828,6 +991,57 @@ def use_host_devices() -> None:
     count = os.environ.get("LANDING_JAX_HOST_DEVICES") or str(min(os.cpu_count() or 1, 8))
     if count.isdigit() and int(count) > 1:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
+config_app = typer.Typer(no_args_is_help=True, help="The configuration: the effective one, and the reference.")
+app.add_typer(config_app, name="config")
+
+
+@config_app.command("show")
+def config_show(
+    config: ConfigArg = None,
+    seed: SeedOpt = None,
+    set_: SetOpt = None,
+    x64: X64Opt = False,
+) -> None:
+    """Print the effective configuration (the default, CONFIG, then --set) as TOML, with each key's unit and
+    meaning; keys that differ from the default are marked (set), keys no active model reads (not read here)."""
+    from landing_jax.config_reference import show_text
+
+    typer.echo(show_text(_config(config, set_, seed, x64, command="config show")), nl=False)
+
+
+def _write_reference(out: Path | None) -> None:
+    from landing_jax.config_reference import reference_markdown
+    from landing_jax.provenance import atomic_write_text
+
+    text = reference_markdown()
+    if out is None:
+        typer.echo(text, nl=False)
+        return
+    out_file(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out, text)
+    except OSError as err:
+        fail(f"cannot write to '{out}': {err.strerror or err}")
+    typer.echo(f"wrote {out} ({text.count(chr(10))} lines)")
+
+
+OutFileOpt = Annotated[Path | None, typer.Option("--out", help="Markdown file to write (default: print it).")]
+
+
+@config_app.command("reference")
+def config_reference_command(out: OutFileOpt = None) -> None:
+    """The configuration reference: every key with its type, default, unit, range, when it is read and what it
+    means (Markdown; the docs' reference/config.md)."""
+    _write_reference(out)
+
+
+@app.command("config-reference")
+def config_reference_alias(out: OutFileOpt = None) -> None:
+    """The configuration reference (the same as `landing-jax config reference`)."""
+    _write_reference(out)
 
 
 @app.command("cache")

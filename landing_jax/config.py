@@ -19,6 +19,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from landing_jax import config_schema as schema
+
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover
@@ -234,6 +236,7 @@ def load_config(
     overrides: Iterable[str] = (),
     base: Config | None = None,
     given: Iterable[str] = (),
+    check_reads: bool = True,
 ) -> Config:
     """Build a validated configuration.
 
@@ -244,25 +247,71 @@ def load_config(
         given: dotted keys of ``base`` that a user set explicitly (a study's base and scenario
             overrides); with the file's and the overrides' keys they decide whether an explicit
             ``wind.steady`` / ``wind.sigma`` conflicts with ``wind.condition``.
+        check_reads: refuse a key of the file (whose value differs from the default) or of
+            ``overrides`` that no active model reads (:func:`check_reads`); a study checks its
+            scenarios together instead (``montecarlo.study.load_study``).
 
     Returns:
         The merged configuration, with ``wind.condition`` applied, validated by :func:`validate`.
     """
     config = default_config() if base is None else copy.deepcopy(base)
     explicit = set(given)
+    user: set[str] = set()  # the keys this call's file and overrides set (no silent no-ops)
     if path is not None:
         raw = read_toml(path)
         config = merge(config, raw)
         explicit |= set(_flatten(raw))
+        user |= set_keys(raw)
     for text in overrides:
         key_path, value = parse_override(text)
         update = nest(key_path, value)
         config = merge(config, update)
         explicit |= set(_flatten(update))
+        user |= set(_flatten(update))
     apply_wind_condition(config, explicit)
     validate(config)
     check_controller_tables(config, explicit)
+    if check_reads:
+        check_reads_of(config, user)
     return config
+
+
+def set_keys(raw: Mapping[str, Any]) -> set[str]:
+    """The dotted keys of a config file's tables whose value differs from the built-in default (a file that
+    repeats a default, such as ``tune``'s complete ``tuned.toml``, sets nothing by it)."""
+    out = set()
+    for key, value in _flatten(raw).items():
+        try:
+            default = get(_DEFAULT, key)
+        except (KeyError, TypeError):
+            out.add(key)
+            continue
+        if value != default:
+            out.add(key)
+    return out
+
+
+def unread_keys(config: Config, keys: Iterable[str]) -> list[str]:
+    """One line for each of ``keys`` that no active model of ``config`` reads (``config_schema.READ_WHEN``)."""
+    flat = _flatten(config)
+    return [r for r in (schema.unread_reason(k, flat) for k in sorted(keys) if k in flat) if r]
+
+
+def check_reads_of(config: Config, keys: Iterable[str]) -> None:
+    """Raise :class:`ConfigError` for the first of ``keys`` that no active model of ``config`` reads."""
+    problems = unread_keys(config, keys)
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise ConfigError(problems[0] + more)
+
+
+def check_command_keys(command: str, keys: Iterable[str]) -> None:
+    """Refuse (:class:`ConfigError`) a key set for ``command`` that only other commands read
+    (``config_schema.COMMAND_KEYS``: ``sweep.samples`` in ``simulate``)."""
+    for key in sorted(keys):
+        readers = schema.COMMAND_KEYS.get(key)
+        if readers is not None and command not in readers:
+            raise ConfigError(f"config key '{key}' is read only by {' and '.join(readers)}, not by {command}")
 
 
 WIND_CONDITIONS: dict[int, dict[str, float]] = {

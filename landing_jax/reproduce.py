@@ -517,7 +517,7 @@ def evaluate_claims(rpc: Mapping[str, Any], rac: Mapping[str, Any], rac_run: Map
             reason += (f" At {rpc['end_s']:.0f} s abs(x), abs(y) are still {fx:.3f}, {fy:.3f} m (the error norm "
                        f"changes by {rpc['drift_last_2s_median_m']:.3f} m over the last 2 s): the steady 0.5 N wind "
                        "against the soft position surface s1 = xi' + k1 (xi - xi_d), k1 = 0.3, leaves an offset of "
-                       "about d / ((k2 + gamma) k1), 0.17 m, in x and y (README, Reproduction).")
+                       "about d / ((k2 + gamma) k1), 0.17 m, in x and y (docs/studies/reproduction.md).")
     rows["rpc_position"] = {"measured": measured, "verdict": verdict, "reason": reason,
                             "numbers": {k: rpc[k] for k in ("position", "position_loose", "error_norm_at_15s",
                                                             "final_abs_error_median_m", "drift_last_2s_median_m",

@@ -12,6 +12,7 @@ import numpy as np
 
 from landing_jax import config as cfg
 from landing_jax import validity
+from landing_jax.analysis import criteria
 from landing_jax.closed_loop import (
     RUNNING,
     STATUS_NAMES,
@@ -140,12 +141,30 @@ def summarise(outcome: Outcome, arrays: dict[str, np.ndarray], config: cfg.Confi
             "speed_mps": float(-td.rel_velocity[2]),
             "relative_attitude_rad": np.asarray(td.rel_euler).tolist(),
         }
+    summary.update(verdict(outcome, status, config))
     if np.isfinite(outcome.descent_time):
         summary["descent_start"] = {"time_s": float(outcome.descent_time),
                                     "relative_position_m": np.asarray(outcome.descent_rel_position).tolist(),
                                     "by_timeout": bool(outcome.descent_by_timeout)}
     summary.update(run_metadata(config))
     return summary
+
+
+def verdict(outcome: Outcome, status: str, config: cfg.Config) -> dict[str, Any]:
+    """``{"safe": bool, "fail_reason": str}`` of one trajectory: the safe-landing criteria of
+    ``[landing_criteria]`` at its touchdown (``analysis.criteria.judge``, as a sweep's ``safe`` column)."""
+    td = outcome.touchdown
+    landed = status == "landed"
+    nan3 = np.full((1, 3), np.nan)
+    vessel_euler = np.asarray(td.vessel_euler, float)[None] if landed else nan3
+    rel_euler = np.asarray(td.rel_euler, float)[None] if landed else nan3
+    pos = np.asarray(td.rel_position, float)
+    radius = np.array([np.hypot(pos[0], pos[1]) if landed else np.nan])
+    speed = np.array([-float(td.rel_velocity[2]) if landed else np.nan])
+    safe, reason = criteria.judge(np.array([status], dtype=object), radius, speed,
+                                  criteria.relative_tilt(rel_euler + vessel_euler, vessel_euler),
+                                  criteria.deck_inclination(vessel_euler), criteria.LandingCriteria.from_config(config))
+    return {"safe": bool(safe[0]), "fail_reason": str(reason[0])}
 
 
 def simulate(config: cfg.Config, out_dir: str | Path, plots: bool = True) -> dict[str, Any]:

@@ -66,7 +66,25 @@ CASES = [
     ("not-finite", ["simulate", "--set", "wind.sigma=inf"], "config key 'wind.sigma' must be finite"),
     ("unknown-choice", ["simulate", "--set", "simulation.mode=land"],
      "config key 'simulation.mode' must be one of rpc, rac, mission; got 'land'"),
-    ("override-syntax", ["simulate", "--set", "wind.sigma"], "override 'wind.sigma' must look like section.key=value"),
+    ("override-syntax", ["simulate", "--set", "wind.sigma"],
+     "--set 'wind.sigma' must look like KEY=VALUE (did you mean --set wind.sigma=VALUE?)"),
+    ("override-space", ["simulate", "--set", "vessel.sea_state", "5"],
+     "--set 'vessel.sea_state' must look like KEY=VALUE (did you mean --set vessel.sea_state=5?)"),
+    ("axis-space", ["envelope", "--axis", "vessel.sea_state", "1..8"],
+     "--axis 'vessel.sea_state' must look like KEY=VALUES (did you mean --axis vessel.sea_state=1..8?)"),
+    ("unread-key", ["simulate", "--set", "vessel.wave_heading_deg=90"],
+     "config key 'vessel.wave_heading_deg' acts only under vessel.sea_model = \"spectrum\""),
+    ("unread-axis", ["envelope", "--axis", "vessel.wave_heading_deg=0,90", "--samples", "4"],
+     "axis 'vessel.wave_heading_deg' = 0.0: config key 'vessel.wave_heading_deg' acts only under"),
+    ("command-key", ["simulate", "--set", "sweep.samples=5"],
+     "config key 'sweep.samples' is read only by sweep and envelope, not by simulate"),
+    ("plot-a-file", ["plot", "{d}/a_file"], "sweep directory '{d}/a_file' is a file, not a directory"),
+    ("compare-a-file", ["envelope-compare", "{d}/a_file", "{d}"],
+     "envelope directory '{d}/a_file' is a file, not a directory"),
+    ("rao-out-a-dir", ["rao", "--out", "{d}"], "--out '{d}' is a directory, not a file"),
+    ("reference-out-a-dir", ["config", "reference", "--out", "{d}"], "--out '{d}' is a directory, not a file"),
+    ("tuned-config-a-dir", ["tuning-study", "--tuned-config", "{d}", "--out", "{d}/t"],
+     "--tuned-config '{d}' is a directory, not a file"),
     ("zero-step", ["simulate", "--set", "simulation.dt_s=0"], "config key 'simulation.dt_s' must be positive; got 0"),
     ("negative-horizon", ["simulate", "--set", "simulation.duration_s=-1"],
      "config key 'simulation.duration_s' must be positive; got -1"),
@@ -120,7 +138,8 @@ CASES = [
      "config key 'saturation.thrust_min_N' (30.0) must be below saturation.thrust_max_N (25.0)"),
     ("unstable-rac-gains", ["simulate", "--set", "controller.rac.k6=1"],
      "config key 'controller.rac.k6' breaks the stability condition 2 k6 > kc5 of Theorem 2"),
-    ("unstable-rpc-gains-sweep", ["sweep", "{d}/small.toml", "--set", "controller.rpc.kc4=10", "--out", "{d}/o1"],
+    ("unstable-rpc-gains-sweep", ["sweep", "{d}/small.toml", "--set", "controller.rpc.kc4=10",
+                                 "--set", 'simulation.mode="mission"', "--out", "{d}/o1"],
      "scenario 'a': config key 'controller.rpc.kc4' breaks the stability condition 2 kc4 > kc3 + 1 of Theorem 1"),
     ("unknown-controller", ["simulate", "--set", "controller.approach=mpc"],
      "config key 'controller.approach' must be a registered controller (rpc, rac, pid, geometric"),
@@ -157,7 +176,7 @@ CASES = [
     ("resume-changed-config", ["sweep", "{d}/small.toml", "--out", "{d}/held", "--resume", "--set", "wind.sigma=3"],
      "cannot resume: the config differs from the sweep in '{d}/held'"),
     ("out-is-a-file", ["sweep", "{d}/small.toml", "--out", "{d}/small.toml"],
-     "output directory '{d}/small.toml' is a file"),
+     "--out '{d}/small.toml' is a file, not a directory"),
     ("dry-run-validates", ["sweep", "{d}/small.toml", "--dry-run", "--set", "vessel.sea_state=0"],
      "config key 'vessel.sea_state' must be a sea state in 1..8"),
     ("dry-run-out-holds-sweep", ["sweep", "{d}/small.toml", "--dry-run", "--out", "{d}/held"],
@@ -206,6 +225,7 @@ def corpus(tmp_path_factory):
     for name, text in FILES.items():
         (d / name).write_text(text)
     (d / "garbage.toml").write_bytes(bytes(range(256)) * 8)
+    (d / "a_file").write_text("not a directory\n")
     from landing_jax.montecarlo.driver import _check_manifest
     from landing_jax.montecarlo.study import load_study
 
@@ -276,7 +296,7 @@ def test_stability_violations_lists_every_broken_condition():
 
     assert cfg.stability_violations(cfg.default_config()) == []
     c = cfg.load_config(None, ["controller.rpc.k2=1", "controller.rpc.kc4=10", "controller.rac.kc6=2",
-                               "controller.rac.k8=10"])
+                               "controller.rac.k8=10", 'simulation.mode="mission"'])
     found = cfg.stability_violations(c)
     assert [v.split("'")[1] for v in found] == ["controller.rpc.k2", "controller.rpc.kc4", "controller.rac.k8",
                                                  "controller.rac.kc6"]

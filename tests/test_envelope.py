@@ -208,20 +208,21 @@ def test_killed_envelope_resumes_to_the_same_envelope_csv(tmp_path):
 def test_array_parameter_check_is_data_driven():
     from landing_jax import config as cfg
 
-    base = cfg.load_config(None, ['simulation.mode="mission"'])
+    base = cfg.load_config(None, ['simulation.mode="mission"', 'mission.descent_trigger="quiescence"'])
     # criteria (post-processing only), trigger thresholds and wind are array parameters: accepted
     env.check_array_parameters(base, [env.parse_axis("landing_criteria.max_deck_inclination_deg=2:6:1"),
                                       env.parse_axis("mission.quiescence_threshold=0.5,1,2"),
                                       env.parse_axis("wind.sigma=0,8,15")])
     # the horizon is not static for the engine (one executable, the longest horizon): accepted
     env.check_array_parameters(base, [env.parse_axis("simulation.duration_s=10,30")])
-    for text, field in [("simulation.dt_s=0.01,0.02", "dt"), ("simulation.record_every=1,2", None)]:
-        axis = env.parse_axis(text)
-        if field is None:  # record_every is forced to 1 by the engine: accepted
-            env.check_array_parameters(base, [axis])
-            continue
-        with pytest.raises(cfg.ConfigError, match=f"changes the static setting '{field}'"):
-            env.check_array_parameters(base, [axis])
+    with pytest.raises(cfg.ConfigError, match="changes the static setting 'dt'"):
+        env.check_array_parameters(base, [env.parse_axis("simulation.dt_s=0.01,0.02")])
+    # record_every is forced to 1 by the engine, so its cells would be identical: a silent no-op, refused
+    with pytest.raises(cfg.ConfigError, match="give the engine the same parameters"):
+        env.check_array_parameters(base, [env.parse_axis("simulation.record_every=1,2")])
+    # a key that only an unselected model reads is refused, naming that model
+    with pytest.raises(cfg.ConfigError, match='acts only under vessel.sea_model = "spectrum"'):
+        env.check_array_parameters(base, [env.parse_axis("vessel.wave_heading_deg=0,90")])
 
 
 def _paired_counts(rng, n, p_both, p_first_only, p_second_only):

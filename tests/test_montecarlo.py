@@ -232,6 +232,9 @@ def test_cli_sweep_end_to_end(small_study, tmp_path):
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["scenarios"]) == {"w1_ss2", "w1_ss6_wdae"} and summary["seed"] == 5
+    for s in summary["scenarios"].values():  # the console shows each scenario's P(safe) and interval
+        lo, hi = s["p_safe"]["ci95"]
+        assert f"P(safe) {s['p_safe']['fraction']:.3f} [{lo:.3f}, {hi:.3f}] ({s['safe']}/3 safe" in result.output
     s = summary["scenarios"]["w1_ss2"]
     for key in ("samples", "landed", "no_touchdown", "diverged", "mean_xy", "std_xy", "r50", "r95", "r_max",
                 "touchdown_time_median", "touchdown_speed_median"):

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from landing_jax import config as cfg
+from landing_jax import config_schema as schema
 from landing_jax.analysis.criteria import FAIL_REASONS
 from landing_jax.montecarlo.study import Study, load_study
 from landing_jax.provenance import atomic_write_json, atomic_write_text
@@ -131,13 +132,16 @@ def check_array_parameters(base: cfg.Config, axes: Sequence[Axis]) -> None:
     """
     reference = _static_signature(base)
     for axis in axes:
+        inputs = []
         for value in axis.values:
             try:
                 config = cfg.merge(base, cfg.nest(axis.key.split("."), value))
                 cfg.apply_wind_condition(config, {axis.key})
                 cfg.validate(config)
+                cfg.check_reads_of(config, [axis.key])
             except cfg.ConfigError as err:
                 raise cfg.ConfigError(f"axis '{axis.key}' = {value}: {err}") from None
+            inputs.append(config)
             signature = _static_signature(config)
             if signature != reference:
                 if signature[0] != reference[0]:
@@ -148,6 +152,27 @@ def check_array_parameters(base: cfg.Config, axes: Sequence[Axis]) -> None:
                     what = "parameter shapes"
                 raise cfg.ConfigError(f"axis '{axis.key}' is not an array parameter: {axis.key} = {value} changes "
                                       f"the {what} and would need another compiled program")
+        if schema.read_by_verdict(axis.key) or len(inputs) < 2:
+            continue
+        inputs = [_engine_inputs(c) for c in inputs]  # after the static checks: building converts on the device
+        if all(_same_inputs(inputs[0], other) for other in inputs[1:]):
+            shown = ", ".join(_format_value(v) for v in axis.values)
+            raise cfg.ConfigError(f"axis '{axis.key}': its values {shown} give the engine the same parameters, so "
+                                  "every cell would fly the same samples (is the model that reads it selected?)")
+
+
+def _engine_inputs(config: cfg.Config) -> list:
+    """The engine's parameter leaves of ``config`` as NumPy arrays (built, not traced or compiled)."""
+    import jax
+
+    from landing_jax.closed_loop import build
+
+    params, _ = build(config)
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(params)]
+
+
+def _same_inputs(a: list, b: list) -> bool:
+    return len(a) == len(b) and all(x.shape == y.shape and np.array_equal(x, y, equal_nan=True) for x, y in zip(a, b))
 
 
 def _format_value(value: Any) -> str:

@@ -84,6 +84,20 @@ def default_study_text() -> str:
     return resources.files("landing_jax").joinpath("defaults/fig8.toml").read_text()
 
 
+def _override_keys(overrides: Iterable[str]) -> set[str]:
+    """The dotted keys of ``section.key=value`` overrides."""
+    return {".".join(cfg.parse_override(text)[0]) for text in overrides}
+
+
+def _check_base_reads(scenarios: list[Scenario], keys: set[str]) -> None:
+    """Refuse a key of the study's base (or ``--set``) that no scenario's active models read."""
+    for key in sorted(keys):
+        reasons = cfg.unread_keys(scenarios[0].config, [key])
+        if reasons and all(cfg.unread_keys(s.config, [key]) for s in scenarios[1:]):
+            where = "" if len(scenarios) == 1 else f" in any of the {len(scenarios)} scenarios"
+            raise cfg.ConfigError(reasons[0] + where)
+
+
 def load_study(
     path: str | Path | None = None,
     overrides: Iterable[str] = (),
@@ -116,7 +130,8 @@ def load_study(
         entries = [{"name": Path(path).stem if path else "default", "overrides": {}}]
     if not isinstance(entries, list) or not entries:
         raise cfg.ConfigError("study key 'scenarios' must be a non-empty array of tables")
-    study_base = cfg.load_config(None, extra, base=base, given=given)  # base and --set errors come unprefixed
+    # base and --set errors come unprefixed; keys no model reads are checked over the scenarios below
+    study_base = cfg.load_config(None, extra, base=base, given=given, check_reads=False)
     scenarios, names = [], set()
     for k, entry in enumerate(entries):
         if not isinstance(entry, dict) or set(entry) - {"name", "overrides"} or "name" not in entry:
@@ -142,10 +157,12 @@ def load_study(
             except cfg.ConfigError as err:
                 raise cfg.ConfigError(f"study scenario '{name}': {err}") from None
         try:
-            config = cfg.load_config(None, extra, base=config, given=given | set(flat_over))
+            config = cfg.load_config(None, extra, base=config, given=given | set(flat_over), check_reads=False)
+            cfg.check_reads_of(config, flat_over)
         except cfg.ConfigError as err:
             raise cfg.ConfigError(f"study scenario '{name}': {err}") from None
         scenarios.append(Scenario(name, config))
+    _check_base_reads(scenarios, cfg.set_keys(raw) | _override_keys(extra))
     first = scenarios[0].config
     return Study(base=study_base, scenarios=tuple(scenarios),
                  samples=first["sweep"]["samples"], chunk_size=first["sweep"]["chunk_size"],
