@@ -115,7 +115,7 @@ def plan(quick: bool, dt: float | None = None, mission_steps: int | None = None)
             specs.append(dict(impl="jax", dtype=dtype, batch=b, steps=steps, series="batch",
                               repeats=repeats if b * steps <= 2e6 else 1,  # long runs: one timing is enough
                               mission=(dtype == "float32" and b == mission_batch)))
-    # the spectral sea (issue 12: 64 components within 25 % of Table 2), next to the Table 2 batch-2048 record
+    # the spectral sea (target: 64 components within 25 % of Table 2's rate), next to the Table 2 batch-2048 record
     specs.append(dict(impl="jax", dtype="float32", batch=horizon_batch, steps=max_steps, series="sea",
                       sea="spectrum", components=64, repeats=repeats, mission=False))
     for steps in horizons:

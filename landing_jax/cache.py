@@ -2,8 +2,8 @@
 
 Every command compiles its closed-loop programs; a program depends on the static settings only (step,
 horizon, dtype, options, batch shape), not on gains, seeds or sample counts, so a repeat run with new
-array parameters can load the executable from disk instead of compiling it (README: first and repeat
-run). The command turns the cache on by default in the platform's per-user cache directory
+array parameters can load the executable from disk instead of compiling it (docs/guide/cache.md). The
+command turns the cache on by default in the platform's per-user cache directory
 (``platformdirs.user_cache_dir("landing-jax")/jax``: ``~/.cache/landing-jax/jax`` on Linux).
 
 Where (first match wins): the ``--cache-dir`` / ``--no-cache`` options of ``landing-jax``;

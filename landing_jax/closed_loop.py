@@ -81,7 +81,7 @@ class Settings:
     # "table2" (eq. (5), Table 2) or "spectrum" (physics/seas.py); components K of the spectral sea.
     sea_model: str = "table2"
     wave_components: int = 0
-    # Helideck position r_d in the vessel body frame, m (SEAM.md 1); (0, 0, 0) keeps the reference point's
+    # Helideck position r_d in the vessel body frame, m (docs/model/deck.md); (0, 0, 0) keeps the reference point's
     # code path exactly (bit for bit).
     deck_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -629,7 +629,7 @@ def materialize(tree: Any, false: Array) -> Any:
     ~80 leaf updates of the ``Vec3`` state (such as the sample's advance/landed decision) would be
     recomputed ~80 times. A reduction is never duplicated, so the value is computed once and
     read from memory (the step's decision, the attitude sines and cosines, the relative motion and the stage
-    slopes: 0.5 -> 1.2-1.4 M trajectory-steps/s on 2 cores, compile 22 -> 11 s; README). ``x + 0`` is
+    slopes: 0.5 -> 1.2-1.4 M trajectory-steps/s on 2 cores, compile 22 -> 11 s; docs/performance.md). ``x + 0`` is
     ``x`` for every finite, infinite and NaN value (``-0.0`` becomes ``+0.0``).
     """
 
@@ -645,13 +645,13 @@ def materialize(tree: Any, false: Array) -> Any:
 # XLA:CPU hands reductions over large enough arrays to YNNPACK (``__ynn_fusion``): from 2048 samples
 # per device, every two-element ``materialize`` reduction became a YNNPACK call, ~230 per step, and
 # ``ynn::sum_k1_fp32`` took 60% of the run time (0.62 M instead of 1.95 M trajectory-steps/s at
-# batch 4096 on 2 host devices; README, Performance). The option keeps them XLA loops; results are
+# batch 4096 on 2 host devices; docs/performance.md). The option keeps them XLA loops; results are
 # bit for bit those of the YNNPACK program (``x + 0`` is exact either way).
 _XLA_CPU_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
 # Float64 programs also ask LLVM for 512-bit vectors (8 lanes instead of 4 on AVX-512; a CPU without
 # AVX-512 ignores it): 1.18x on the float64 mission step back to back; and copy insertion with region
-# analysis (fewer copies of the while/cond carries): 1.07x more, results unchanged (README, Performance;
-# issue 16). Float32 programs keep the defaults, so their results stay those recorded (bit for bit).
+# analysis (fewer copies of the while/cond carries): 1.07x more, results unchanged
+# (docs/performance.md). Float32 programs keep the defaults, so their results stay those recorded (bit for bit).
 _XLA_CPU_FLOAT64_OPTIONS = {"xla_cpu_prefer_vector_width": "512", "xla_cpu_copy_insertion_use_region_analysis": True}
 
 

@@ -1,8 +1,8 @@
 """Hydrodynamics of the default vessel: a box hull solved with Capytaine (the optional ``[hydro]`` extra).
 
-This regenerates ``landing_jax/data/box_hull_rao.npz`` (``scripts/compute_rao.py``); the simulator
-itself only reads the committed table (``physics/rao.py``). Model (README model notes "Vessel response
-operators"):
+This regenerates ``landing_jax/data/box_hull_rao.npz`` (``landing-jax rao``); the simulator
+itself only reads the committed table (``physics/rao.py``). Model (the page "Response operators",
+docs/model/rao.md):
 
 * Hull: a rectangular box, length ``L`` 20 m, beam ``B`` 6 m, draught ``T`` 1.5 m (a small work boat or
   patrol craft with a drone pad on its deck), deep water, sea water ``rho`` 1025 kg/m^3, ``g`` 9.81.

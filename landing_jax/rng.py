@@ -6,7 +6,7 @@ check it bit for bit against ``jax.random``. Why not call ``jax.random``: on a C
 batched key is a (B, 2) array and the draw a (B, 6) one, so the hash runs on rows of 2 and 6 lanes
 with a rolled 5-trip loop (one kernel launch per trip) for each of its 7 hashes; that was ~20 % of a
 closed-loop step. Written out here, every word is a (B,) vector and the 20 rounds are straight-line
-code (README, Performance).
+code (docs/performance.md).
 """
 
 from __future__ import annotations

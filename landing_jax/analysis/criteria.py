@@ -14,8 +14,8 @@ A landed sample is *safe* when all four criteria hold at the interpolated touchd
 
 ``fail_reason`` is ``"none"`` for a safe sample, ``"not_landed"`` (no touchdown by the time limit) or
 ``"diverged"`` for one that did not land, else the first criterion (in the order above) it broke. A
-value that is NaN breaks its criterion. The defaults and their sources are in the README
-("Safe landings").
+value that is NaN breaks its criterion. The defaults and their sources are in
+docs/model/landing.md ("Safe landings").
 """
 
 from __future__ import annotations

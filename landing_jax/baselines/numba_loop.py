@@ -1,6 +1,6 @@
 """A Numba implementation of ``landing_jax.closed_loop``: per-sample scalar code, ``prange`` over samples.
 
-The peer a performance-minded user would write instead of the engine (issue 16): the same closed loop as
+The peer a performance-minded user would write instead of the engine (docs/performance.md): the same closed loop as
 ``numpy_loop.py`` (vessel under waves, wind shaping filters driven by white noise held over each step, the
 RPC approach and the RAC descent with the mission's dwell/time trigger, saturation, fixed-step RK4,
 touchdown at the interpolated crossing of ``z_touchdown``, divergence checks, samples stopping once

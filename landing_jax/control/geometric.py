@@ -3,7 +3,7 @@ a quadrotor UAV on SE(3)", eqs. (15)-(16) and (11)-(14) there) on the deck-relat
 
 Written in this simulator's frames (inertial z up, ``R = R_t1`` body to inertial, ``b3 = R e3``), with
 ``e_x = p - p_ref`` and ``e_v = v - v_ref`` the position and velocity errors relative to the deck point
-(SEAM.md 1) and the deck point's known acceleration ``a_deck`` (``rel.vessel_accel``) as the reference
+(docs/model/deck.md) and the deck point's known acceleration ``a_deck`` (``rel.vessel_accel``) as the reference
 acceleration ``x_d''``:
 
 - ``A = -k_x e_x - k_v e_v + m g e3 + m a_deck``  (Lee's (15) with e3 up), its horizontal part limited to the

@@ -1,7 +1,7 @@
 """Cascaded PID as multicopter flight stacks fly it (PX4's ``mc_pos_control`` / ``mc_att_control`` /
 ``mc_rate_control`` structure): position P -> velocity PID with anti-windup -> attitude P -> rate PID.
 
-All on the deck-relative motion (SEAM.md 1): position and velocity relative to the deck point, the deck
+All on the deck-relative motion (docs/model/deck.md): position and velocity relative to the deck point, the deck
 point's known acceleration as feed-forward. Per step of the cascade (inertial frame, z up):
 
 1. position P: ``v_sp = v_ref + w k_p,pos (p_ref - p)``, the horizontal norm clipped to ``max_velocity_xy``
@@ -25,7 +25,7 @@ point's known acceleration as feed-forward. Per step of the cascade (inertial fr
 integrators absorb a mismatch). Default gains: PX4's defaults where they are in SI units (MPC_XY_P 0.95,
 MPC_Z_P 1.0, MPC_XY_VEL_P_ACC 1.8, MPC_XY_VEL_I_ACC 0.4, MPC_XY_VEL_D_ACC 0.2, MPC_Z_VEL_P_ACC 4.0,
 MPC_Z_VEL_I_ACC 2.0, MC_ROLL_P 6.5, MC_YAW_P 2.8), the rate loop scaled to this airframe's inertia
-(README, "Controllers").
+(docs/guide/controllers.md).
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ The closed loop evaluates one controller per phase: ``controller.approach`` (pha
 and ``controller.descent`` (phase 1; "rac" by default). Both are static (compiled per choice); the gains
 are array leaves of ``Params`` (gradients flow through them). A controller measures only through
 :class:`Measurements`, i.e. the deck-relative :class:`~landing_jax.physics.relative.RelativeMotion` plus
-its own state and the quadrotor's attitude and body rates (SEAM.md section 1), and every law's commands
+its own state and the quadrotor's attitude and body rates (docs/model/deck.md), and every law's commands
 pass through the same saturation, eq. (9) (``control.common.saturate``).
 
 A :class:`Controller` is

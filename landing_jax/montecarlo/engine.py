@@ -40,7 +40,7 @@ from landing_jax.montecarlo.study import Scenario
 LANE_PAD = 32
 # Float64 shards larger than this many samples per device (and a multiple of it) run as consecutive chunks
 # of it (compiled_batch), each a cache-sized working set. Measured back to back at 8192 samples on 2 devices
-# (README, Performance: issue 16): chunks of 128 / 256 / 1024 ran at 0.89 / 1 / 0.95 in one run; no chunks
+# (docs/performance.md, float64 work): chunks of 128 / 256 / 1024 ran at 0.89 / 1 / 0.95 in one run; no chunks
 # at 0.74x of chunks of 1024 in another.
 FLOAT64_DEVICE_CHUNK = 256
 

@@ -5,7 +5,7 @@ A response amplitude operator gives, for a regular wave of frequency ``omega`` (
 module is plain numpy: it runs when a run is set up (the seas model turns the table into per-component
 amplitudes and phases once), never inside the jitted loop.
 
-Conventions (SEAM.md section 2; README model notes "Vessel response operators"):
+Conventions (also those of a user's file; docs/model/rao.md):
 
 * Frame: the simulator's vessel body frame, x forward (bow), y to port, z up (right-handed; the
   inertial frame is z up, ``physics/rotations.py``). The reference point is the centre of gravity (CoG);
@@ -254,7 +254,7 @@ def default_rao() -> RAOTable:
     """The committed table of the default vessel (``landing_jax/data/box_hull_rao.npz``).
 
     A 20 m x 6 m x 1.5 m-draught box hull solved with Capytaine (``landing_jax/hydro.py``,
-    ``scripts/compute_rao.py``; README model notes).
+    ``landing-jax rao``; docs/model/rao.md).
     """
     ref = resources.files("landing_jax").joinpath("data", DEFAULT_RAO_FILE)
     with resources.as_file(ref) as path:

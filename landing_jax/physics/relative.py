@@ -73,8 +73,8 @@ def relative_motion(
     """Relative kinematics (6) and the known vessel terms of (8) from the two body states.
 
     ``trig``: ``(euler_trig(quad.euler), euler_trig(vessel.euler))`` when the caller has them already.
-    ``deck_offset``: the deck point ``r_d`` (vessel body frame, m; SEAM.md 1). With it, position,
-    velocity and the known acceleration are the deck point's (README, model notes "Deck point"):
+    ``deck_offset``: the deck point ``r_d`` (vessel body frame, m; docs/model/deck.md). With it, position,
+    velocity and the known acceleration are the deck point's (docs/model/deck.md, eqs. (D1)-(D3)):
     ``xi = xi_1 - (xi_2 + R_t2 r_d)``, ``xi' = xi_1' - R_t2 (V_2 + Omega_2 x r_d)`` and
     ``R_t2 [Omega_2 x V_2 + V2_bar + Omega2_bar x r_d + Omega_2 x (Omega_2 x r_d)]`` (eq. (D3)).
     None (the reference point) is exactly the original code.

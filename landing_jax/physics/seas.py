@@ -1,7 +1,7 @@
 """Irregular seas: JONSWAP spectrum, sea states 0-8, cos-2s spreading, encounter frequency, and the wave
 components that drive the vessel's heave, roll and pitch (``vessel.sea_model = "spectrum"``).
 
-Model (README, model notes "Irregular seas"):
+Model (docs/model/seas.md):
 
 * Spectrum, eq. (S1): ``S(w) = Hs^2/16 * g(w/wp) / (wp G)``, ``g(x) = x^-5 exp(-5/4 x^-4) gamma^r(x)``,
   ``r = exp(-(x-1)^2 / (2 sigma^2))``, ``sigma = 0.07`` (x <= 1) / ``0.09``, ``G = int g dx``, so that
@@ -51,12 +51,12 @@ GRAVITY = 9.81  # m/s^2, deep-water dispersion w^2 = g k
 # Sea state: (significant wave height Hs m, most probable modal period Tp s). Lee, Bales & Voelker (1981),
 # "Standardized wave and wind environments for NATO operational areas", DTNSRDC/SPD-0919-01, open-ocean
 # North Atlantic table (STANAG 4194). The table's row "0-1" gives Hs 0.05 m and no period: sea state 0 is
-# calm (Hs = 0), sea state 1 takes Hs 0.05 m and sea state 2's 7.5 s (assumption, README).
+# calm (Hs = 0), sea state 1 takes Hs 0.05 m and sea state 2's 7.5 s (an assumption; docs/model/seas.md).
 SEA_STATE_TABLE: dict[int, tuple[float, float]] = {
     0: (0.0, 7.5), 1: (0.05, 7.5), 2: (0.3, 7.5), 3: (0.88, 7.5), 4: (1.88, 8.8),
     5: (3.25, 9.7), 6: (5.0, 12.4), 7: (7.5, 15.0), 8: (11.5, 16.4),
 }
-# Ranges of the modal period in the same table (s), for reference in the README.
+# Ranges of the modal period in the same table (s), for reference (not used by the model).
 SEA_STATE_PERIOD_RANGE: dict[int, tuple[float, float]] = {
     2: (3.3, 12.8), 3: (5.0, 14.8), 4: (6.1, 15.2), 5: (8.3, 15.5), 6: (9.8, 16.2), 7: (11.8, 18.5),
     8: (14.2, 18.6),

@@ -5,7 +5,7 @@ becomes a ``(B, 3)`` array under ``vmap``, and every ``jnp.stack`` of components
 XLA CPU loop picks the component element by element: scalar, branchy code. A ``Vec3`` of three ()
 scalars becomes three contiguous ``(B,)`` arrays instead, and every fused loop over them is plain
 elementwise arithmetic that LLVM vectorises (with ``closed_loop.materialize`` and the polynomials below,
-the mission step went from ~0.43 to ~1.2-1.4 M trajectory-steps/s on 2 cores; see the README's performance notes).
+the mission step went from ~0.43 to ~1.2-1.4 M trajectory-steps/s on 2 cores; see docs/performance.md).
 
 ``Vec3`` supports ``+ - * /`` and unary minus component-wise with scalars, other ``Vec3`` and (3,)
 arrays (parameters such as ``inertia``); ``np.asarray(v)`` gives the (3,) array. ``Mat3`` holds three
@@ -225,7 +225,7 @@ def _sincos32_jvp(primals, tangents):
 
 
 # ---------------------------------------------------------------------------------------------------
-# Float64 transcendentals as polynomials, for the same reason (issue 16: in float64 `perf` put ~25 % of a
+# Float64 transcendentals as polynomials, for the same reason (in float64 `perf` put ~25 % of a
 # mission step in glibc's scalar `sin`/`cos`/`atan2`; XLA lowers float64 `asin` to `atan2`). The kernels
 # are fdlibm's (Sun Microsystems, 1993; the code of FreeBSD's msun `k_sin.c`, `k_cos.c`, `e_rem_pio2.c`'s
 # medium case, `e_asin.c`) written branch-free for a fused loop (every branch computed, one selected).
