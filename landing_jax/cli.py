@@ -50,6 +50,21 @@ RayOpt = Annotated[str | None, typer.Option(
     "--ray", help="Run the chunks as Ray tasks on the cluster at this address ('local': start one here); "
                   "the results are written here (the \\[ray] extra).")]
 
+FormatOpt = Annotated[str, typer.Option("--format", help="Figure file format: png, svg or pdf (vector, for a paper).")]
+DpiOpt = Annotated[float, typer.Option("--dpi", help="Resolution of png figures (and of images in svg/pdf), dots "
+                                                     "per inch.")]
+
+
+def _figure_format(fmt: str, dpi: float) -> tuple[str, float]:
+    """``(--format, --dpi)``, checked before anything runs (one-line error)."""
+    from landing_jax.plotting.output import check_format
+
+    try:
+        check_format(fmt, dpi)
+    except ValueError as err:
+        fail(str(err))
+    return fmt, dpi
+
 
 def _ray_address(ray: str | None) -> str | None:
     """``--ray``'s cluster address for ``run_sweep`` (None: start a local cluster, or no Ray at all)."""
@@ -145,16 +160,19 @@ def simulate(
     seed: SeedOpt = None,
     set_: SetOpt = None,
     x64: X64Opt = False,
-    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")] = False,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
     allow_unstable: UnstableOpt = False,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Run one trajectory; write trajectory.npz, summary.json and figures to --out."""
+    figures = _figure_format(figure_format, dpi)
     cfg = _config(config, set_, seed, x64)
     _check_stability({"": cfg}, allow_unstable, record=True)
     from landing_jax.simulate import simulate as run
 
     try:
-        summary = run(cfg, out, plots=not no_plots)
+        summary = run(cfg, out, plots=not no_plots, figure_format=figures[0], figure_dpi=figures[1])
     except OSError as err:
         fail(f"cannot write to '{out}': {err.strerror or err}")
     shown = {k: summary[k] for k in ("status", "final_relative_position", "touchdown") if k in summary}
@@ -184,11 +202,14 @@ def sweep(
     distributed: Annotated[bool, typer.Option(
         "--distributed", help="Multi-host: jax.distributed.initialize() from the environment; each process "
                               "runs its share of the chunks into a shared --out.")] = False,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Monte-Carlo sweep: N samples per scenario; writes the landings/ Parquet dataset (and landings.csv up to
     100000 rows), summary.json and plots to --out."""
     from landing_jax.montecarlo.driver import SweepError, SweepIncomplete, run_sweep
 
+    figures = _figure_format(figure_format, dpi)
     if distributed and ray is not None:
         fail("--ray and --distributed are two ways to scale out; choose one")
     if distributed:
@@ -227,7 +248,7 @@ def sweep(
     try:
         summary = run_sweep(study, out, resume=resume, progress=not no_progress, plots=not no_plots,
                             csv=True if csv else None, ray=ray is not None,
-                            ray_address=_ray_address(ray))
+                            ray_address=_ray_address(ray), figure_format=figures[0], figure_dpi=figures[1])
     except SweepIncomplete as err:
         typer.echo(str(err))
         return
@@ -272,11 +293,14 @@ def envelope(
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
     allow_unstable: UnstableOpt = False,
     ray: RayOpt = None,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Safe-landing envelope: p_safe over a grid of array-parameter keys (envelope.csv, envelope.json, maps)."""
     from landing_jax.montecarlo import envelope as env
     from landing_jax.montecarlo.driver import SweepError
 
+    figures = _figure_format(figure_format, dpi)
     for name, value in (("--samples", samples), ("--chunk-size", chunk_size), ("--max-samples", max_samples)):
         if value is not None and value < 1:
             fail(f"{name} must be at least 1; got {value}")
@@ -308,7 +332,7 @@ def envelope(
     try:
         result = env.run_envelope(study, axes, out, level=level, resume=resume, progress=not no_progress,
                                   plots=not no_plots, ray=ray is not None,
-                                  ray_address=_ray_address(ray))
+                                  ray_address=_ray_address(ray), figure_format=figures[0], figure_dpi=figures[1])
     except SweepError as err:
         fail(str(err))
     except KeyboardInterrupt:
@@ -335,11 +359,14 @@ def envelope_compare(
     level: Annotated[float | None, typer.Option(
         "--level", help="Envelope level for 'inside' (default: BASE's --level).")] = None,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Paired difference of two envelopes' p_safe per cell (same grid, seed and samples: common random
     numbers), with Newcombe's paired 95 % interval: comparison.csv, .json, .md and difference heat maps."""
     from landing_jax.montecarlo import envelope as env
 
+    figures = _figure_format(figure_format, dpi)
     if level is not None and not 0.0 < level < 1.0:
         fail(f"--level must be between 0 and 1; got {level}")
     try:
@@ -348,7 +375,8 @@ def envelope_compare(
         fail(str(err))
     out = out or other / f"compare_{base.resolve().name}"
     try:
-        paths = env.write_comparison(result, out, base.resolve().name, other.resolve().name, plots=not no_plots)
+        paths = env.write_comparison(result, out, base.resolve().name, other.resolve().name, plots=not no_plots,
+                                     figure_format=figures[0], figure_dpi=figures[1])
     except OSError as err:
         fail(f"cannot write to '{out}': {err.strerror or err}")
     typer.echo(f"{result['cells']} cells: inside the envelope {result['cells_inside_base']} ({base}) -> "
@@ -395,11 +423,23 @@ def _print_plan(p: dict) -> None:
 
 
 @app.command()
-def plot(directory: Annotated[Path, typer.Argument(help="A sweep output directory.")]) -> None:
-    """Redraw a sweep's plots from its landings (Parquet dataset, else landings.csv) and summary.json."""
+def plot(directory: Annotated[Path, typer.Argument(help="A sweep or envelope output directory.")],
+         figure_format: FormatOpt = "png", dpi: DpiOpt = 120) -> None:
+    """Redraw a sweep's plots from its landings (Parquet dataset, else landings.csv) and summary.json, or an
+    envelope's maps from its envelope.json (else envelope.csv)."""
     from landing_jax.montecarlo.driver import SweepError, read_landings
     from landing_jax.plotting.montecarlo import plot_sweep
 
+    figures = _figure_format(figure_format, dpi)
+    if (directory / "envelope.json").is_file() or (directory / "envelope.csv").is_file():
+        from landing_jax.plotting.envelope import plot_envelope_directory
+
+        try:
+            paths = plot_envelope_directory(directory, *figures)
+        except (OSError, ValueError, KeyError) as err:
+            fail(f"cannot read the envelope in '{directory}': {err}")
+        typer.echo(f"wrote {len(paths)} envelope figures to {directory}")
+        return
     try:
         summary = json.loads((directory / "summary.json").read_text())
         landings = read_landings(directory)
@@ -407,7 +447,7 @@ def plot(directory: Annotated[Path, typer.Argument(help="A sweep output director
         fail(f"'{directory}' is not a sweep directory: {Path(err.filename).name} is missing")
     except (ValueError, SweepError) as err:
         fail(f"cannot read the sweep in '{directory}': {err}")
-    paths = plot_sweep(landings, summary, directory)
+    paths = plot_sweep(landings, summary, directory, *figures)
     typer.echo(f"wrote {len(paths)} figures to {directory}")
 
 
@@ -468,12 +508,15 @@ def sensitivity(
     seed: SeedOpt = None,
     set_: SetOpt = None,
     x64: X64Opt = False,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Derivatives of a landing metric over a Monte-Carlo batch with respect to gains (jax.grad)."""
     from landing_jax.analysis.sensitivity import RAC_GAINS, run_sensitivity
     from landing_jax.plotting.analysis import plot_sensitivity
     from landing_jax.provenance import atomic_write_json
 
+    figures = _figure_format(figure_format, dpi)
     if samples < 1:
         fail(f"--samples must be at least 1; got {samples}")
     spec = _metric_spec(metric, radius, speed_ref, speed_weight, attitude_weight, attitude_ref)
@@ -485,7 +528,7 @@ def sensitivity(
         fail(str(err))
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "sensitivity.json", result)
-    plot_sensitivity(result, out / "sensitivity.png")
+    plot_sensitivity(result, out / "sensitivity.png", *figures)
     typer.echo(f"{result['metric']} = {result['value']:.6g} over {samples} samples of {result['scenario']} "
                f"({result['mode']} mode)")
     for name, g in result["gradient"].items():
@@ -519,6 +562,8 @@ def sensitivity_study(
     out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("docs/studies/sensitivity"),
     seed: SeedOpt = None,
     set_: SetOpt = None,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Normalised sensitivities of r^2, touchdown speed and landing_cost to every gain and the main physical
     parameters, for every scenario of a study (float64), checked by finite differences; table and heat map."""
@@ -527,6 +572,7 @@ def sensitivity_study(
     from landing_jax.plotting.analysis import plot_sensitivity_heatmap
     from landing_jax.provenance import atomic_write_json, atomic_write_text
 
+    figures = _figure_format(figure_format, dpi)
     for name, value, low in (("--samples", samples, 1), ("--check-count", check_count, 0)):
         if value < low:
             fail(f"{name} must be at least {low}; got {value}")
@@ -543,7 +589,7 @@ def sensitivity_study(
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(out / "sensitivity_study.json", result)
         atomic_write_text(out / "sensitivity_study.md", sensitivity_markdown(result, command))
-        plot_sensitivity_heatmap(result, out / "sensitivity_heatmap.png")
+        plot_sensitivity_heatmap(result, out / "sensitivity_heatmap.png", *figures)
     except OSError as err:
         fail(f"cannot write to '{out}': {err.strerror or err}")
     t = result["timing"]
@@ -552,7 +598,7 @@ def sensitivity_study(
                f"{len(result['metrics'])} metrics; max FD relative error "
                f"{'not checked' if worst is None else f'{worst:.1e}'}; "
                f"compile {t['compile_s'] + t['check_compile_s']:.1f} s, run {t['run_s'] + t['check_run_s']:.1f} s; "
-               f"wrote {out}/sensitivity_study.md, .json, sensitivity_heatmap.png")
+               f"wrote {out}/sensitivity_study.md, .json, sensitivity_heatmap.{figures[0]}")
     from landing_jax.analysis.sensitivity import CHECK_TOLERANCE
 
     tolerance = CHECK_TOLERANCE["float64"]
@@ -633,6 +679,8 @@ def tune(
     seed: SeedOpt = None,
     set_: SetOpt = None,
     x64: X64Opt = False,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Tune gains by gradient descent (optax Adam) inside the stability conditions; held-out statistics."""
     from landing_jax.analysis.tuning import run_tuning, tuned_study_text
@@ -640,6 +688,7 @@ def tune(
     from landing_jax.plotting.analysis import plot_tuning_history
     from landing_jax.provenance import atomic_write_json, atomic_write_text
 
+    figures = _figure_format(figure_format, dpi)
     for name, value in (("--steps", steps), ("--samples", samples), ("--test-samples", test_samples)):
         if value < (1 if name == "--samples" else 0):
             fail(f"{name} must be at least {1 if name == '--samples' else 0}; got {value}")
@@ -667,7 +716,7 @@ def tune(
             fail(str(err))
         atomic_write_text(out / "tuned.toml", text)
     atomic_write_json(out / "tuning.json", result)
-    plot_tuning_history(result["history"], out / "tuning_history.png", result["metric"])
+    plot_tuning_history(result["history"], out / "tuning_history.png", result["metric"], *figures)
     typer.echo(f"tuned {', '.join(names)}: {result['initial']} -> {result['tuned']}")
     typer.echo(f"training objective {result['history'][0]['objective']:.5g} -> {result['best']['objective']:.5g} "
                f"(best at step {result['best']['step']}); {result['halvings']} step halving(s), "
@@ -679,7 +728,7 @@ def tune(
                        f"r95 {_fmt(s['r95'])} m, median speed {_fmt(s['touchdown_speed_median'])} m/s")
     if result["stopped"]:
         fail(result["stopped"], code=1)
-    typer.echo(f"wrote {out}/tuned.toml (for sweep), tuning.json, tuning_history.png")
+    typer.echo(f"wrote {out}/tuned.toml (for sweep), tuning.json, tuning_history.{figures[0]}")
 
 
 @app.command("tuning-study")
@@ -703,6 +752,8 @@ def tuning_study(
         "configs/tuned/fig8_tuned.toml"),
     seed: SeedOpt = None,
     set_: SetOpt = None,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Tune gains over every scenario of a study together, then compare every scenario before/after on
     held-out samples (paired, common random numbers); writes the tuned study and the report."""
@@ -711,6 +762,7 @@ def tuning_study(
     from landing_jax.plotting.analysis import plot_before_after, plot_tuning_history
     from landing_jax.provenance import atomic_write_json, atomic_write_text
 
+    figures = _figure_format(figure_format, dpi)
     for name, value, low in (("--steps", steps, 0), ("--samples", samples, 1), ("--eval-samples", eval_samples, 2)):
         if value < low:
             fail(f"{name} must be at least {low}; got {value}")
@@ -735,8 +787,10 @@ def tuning_study(
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(out / "tuning_study.json", report)
         atomic_write_text(out / "tuning_study.md", tuning_markdown(report, command))
-        plot_before_after(tables, list(report["comparison"]), out / "scatter_before_after.png")
-        plot_tuning_history(report["tuning"]["history"], out / "tuning_history.png", report["tuning"]["metric"])
+        plot_before_after(tables, list(report["comparison"]), out / "scatter_before_after.png", fmt=figures[0],
+                          dpi=figures[1])
+        plot_tuning_history(report["tuning"]["history"], out / "tuning_history.png", report["tuning"]["metric"],
+                            *figures)
     except OSError as err:
         fail(f"cannot write to '{out}': {err.strerror or err}")
     for name, entry in report["comparison"].items():
@@ -746,7 +800,8 @@ def tuning_study(
                    f"median speed {entry['speed_median']['before']['value']:.3f} -> "
                    f"{entry['speed_median']['after']['value']:.3f} m/s")
     failed = [c["check"] for c in report["checks"] if not c["passed"]]
-    typer.echo(f"wrote {tuned_config} and {out}/tuning_study.md, .json, scatter_before_after.png, tuning_history.png")
+    typer.echo(f"wrote {tuned_config} and {out}/tuning_study.md, .json, scatter_before_after.{figures[0]}, "
+               f"tuning_history.{figures[0]}")
     if failed:
         fail(f"check failed: {failed[0]}" + (f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""), code=1)
 

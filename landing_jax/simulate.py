@@ -148,8 +148,10 @@ def summarise(outcome: Outcome, arrays: dict[str, np.ndarray], config: cfg.Confi
     return summary
 
 
-def simulate(config: cfg.Config, out_dir: str | Path, plots: bool = True) -> dict[str, Any]:
-    """Run one trajectory of ``config`` and write ``trajectory.npz``, ``summary.json`` and figures."""
+def simulate(config: cfg.Config, out_dir: str | Path, plots: bool = True, figure_format: str = "png",
+             figure_dpi: float = 120) -> dict[str, Any]:
+    """Run one trajectory of ``config`` and write ``trajectory.npz``, ``summary.json`` and figures (file
+    format ``figure_format``: png, svg or pdf; png resolution ``figure_dpi``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params, settings = build(config)
@@ -162,15 +164,16 @@ def simulate(config: cfg.Config, out_dir: str | Path, plots: bool = True) -> dic
     # the Theorem 1-2 conditions and the RK4 step (validity): non-empty only under --allow-unstable
     summary["stability_violations"] = cfg.stability_violations(config) + validity.stability_problems(config)
     if plots:
+        from landing_jax.plotting.labels import sigma_text
         from landing_jax.plotting.trajectory import plot_trajectory
 
         title = f"{config['simulation']['mode'].upper()}, sea state {config['vessel']['sea_state']}, " \
-                f"sigma = {config['wind']['sigma']:g}, seed {config['simulation']['seed']}"
-        summary["figures"] = [p.name for p in plot_trajectory(arrays, out, title=title)]
+                f"{sigma_text(config['wind']['sigma'], config['options'])}, seed {config['simulation']['seed']}"
+        summary["figures"] = [p.name for p in plot_trajectory(arrays, out, title, figure_format, figure_dpi)]
         if settings.sea_model == "spectrum":
             from landing_jax.plotting.seas import plot_sea_state
 
             comp = jax.device_get(_components_fn(settings)(params, config["simulation"]["seed"], 0))
-            summary["figures"].append(plot_sea_state(config, comp, out).name)
+            summary["figures"].append(plot_sea_state(config, comp, out, fmt=figure_format, dpi=figure_dpi).name)
     atomic_write_json(out / "summary.json", summary)
     return summary

@@ -541,12 +541,13 @@ def dry_run(study: Study, out_dir: str | Path, resume: bool = False) -> dict[str
 
 def run_sweep(study: Study, out_dir: str | Path, resume: bool = False, progress: bool | str = True,
               plots: bool = True, csv: bool | None = None, ray: bool = False,
-              ray_address: str | None = None) -> dict[str, Any]:
+              ray_address: str | None = None, figure_format: str = "png", figure_dpi: float = 120) -> dict[str, Any]:
     """Run (or continue) every chunk of ``study`` into ``out_dir`` and write the results.
 
     ``progress``: show a progress bar (a string: the bar's label, default "sweep").
     ``csv``: write ``landings.csv`` (default: when the sweep has at most ``CSV_MAX_ROWS`` rows).
     ``ray``: run the chunks as tasks on a Ray cluster at ``ray_address`` (None: a local one), written here.
+    ``figure_format``, ``figure_dpi``: the figures' file format (png, svg, pdf) and png resolution.
     Returns the summary written to ``summary.json``. Raises ``SweepError`` for a directory that holds
     another sweep or a mismatched resume, and ``KeyboardInterrupt`` (after saving every finished
     chunk) when stopped.
@@ -565,9 +566,9 @@ def run_sweep(study: Study, out_dir: str | Path, resume: bool = False, progress:
             _check_manifest(out, study, resume)
         if not ray:
             with _exclusive(out):
-                return _run_locked(study, out, progress, plots, csv)
+                return _run_locked(study, out, progress, plots, csv, figures=(figure_format, figure_dpi))
         with _exclusive(out):
-            summary = _run_locked(study, out, progress, plots, csv, executor)
+            summary = _run_locked(study, out, progress, plots, csv, executor, figures=(figure_format, figure_dpi))
     finally:
         if ray:
             executor.close()
@@ -657,7 +658,7 @@ def _run_remote(study: Study, out: Path, todo, done_samples: int, progress: bool
 
 
 def _run_locked(study: Study, out: Path, progress: bool | str, plots: bool, csv: bool | None = None,
-                executor=None) -> dict[str, Any]:
+                executor=None, figures: tuple[str, float] = ("png", 120)) -> dict[str, Any]:
     t_start = time.perf_counter()
     _remove_stale_temporaries(out)
     chunks = plan(study)
@@ -694,7 +695,7 @@ def _run_locked(study: Study, out: Path, progress: bool | str, plots: bool, csv:
     if plots:
         from landing_jax.plotting.montecarlo import plot_sweep
 
-        summary["figures"] = [p.name for p in plot_sweep(plot_table(out, study), summary, out)]
+        summary["figures"] = [p.name for p in plot_sweep(plot_table(out, study), summary, out, *figures)]
         atomic_write_json(out / "summary.json", summary)
     return summary
 

@@ -239,12 +239,14 @@ def read_envelope_csv(path: str | Path) -> tuple[list[str], list[dict[str, float
 
 def run_envelope(study: Study, axes: Sequence[Axis], out_dir: str | Path, level: float = 0.95,
                  resume: bool = False, progress: bool = True, plots: bool = True, ray: bool = False,
-                 ray_address: str | None = None) -> dict[str, Any]:
+                 ray_address: str | None = None, figure_format: str = "png",
+                 figure_dpi: float = 120) -> dict[str, Any]:
     """Run the envelope's study with ``driver.run_sweep`` and write ``envelope.csv``, ``envelope.json``
     and the figures; returns the ``envelope.json`` content.
 
     ``ray``: run the cells' chunks as Ray tasks on the cluster at ``ray_address`` (None: a local one),
-    written here exactly as a local envelope's (``driver.run_sweep``)."""
+    written here exactly as a local envelope's (``driver.run_sweep``). ``figure_format``, ``figure_dpi``: the
+    figures' file format (png, svg, pdf) and png resolution."""
     from landing_jax.montecarlo.driver import run_sweep
 
     out = Path(out_dir)
@@ -259,7 +261,8 @@ def run_envelope(study: Study, axes: Sequence[Axis], out_dir: str | Path, level:
     if plots:
         from landing_jax.plotting.envelope import plot_envelope
 
-        result["figures"] = [p.name for p in plot_envelope(rows, [a.key for a in axes], level, out)]
+        result["figures"] = [p.name for p in plot_envelope(rows, [a.key for a in axes], level, out, figure_format,
+                                                           figure_dpi, options=study.base["options"])]
     atomic_write_json(out / "envelope.json", result)
     return result
 
@@ -361,7 +364,7 @@ def compare_envelopes(base_dir: str | Path, other_dir: str | Path, level: float 
 
 
 def write_comparison(result: dict[str, Any], out_dir: str | Path, base_label: str, other_label: str,
-                     plots: bool = True) -> list[Path]:
+                     plots: bool = True, figure_format: str = "png", figure_dpi: float = 120) -> list[Path]:
     """``comparison.csv`` (one row per cell), ``comparison.json``, ``comparison.md`` (the cells where the two
     differ in a sample, and the count lines) and the difference heat maps; returns the paths written."""
     out = Path(out_dir)
@@ -396,5 +399,6 @@ def write_comparison(result: dict[str, Any], out_dir: str | Path, base_label: st
     if plots:
         from landing_jax.plotting.envelope import plot_difference
 
-        paths += plot_difference(result["rows"], keys, out, f"{other_label} - {base_label}")
+        paths += plot_difference(result["rows"], keys, out, f"{other_label} - {base_label}", figure_format,
+                                 figure_dpi)
     return paths

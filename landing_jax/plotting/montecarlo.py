@@ -1,22 +1,25 @@
 """Monte-Carlo landing-point figures (paper Fig. 8, top right and bottom row).
 
 :func:`plot_sweep` turns the per-sample landing table of a scenario sweep and
-its parsed ``summary.json`` into PNG figures:
+its parsed ``summary.json`` into figures (``<fmt>``: png, svg or pdf, ``output.FORMATS``):
 
-``scatter_<scenario>.png``
+``scatter_<scenario>.<fmt>``
     Landing points in the deck plane (x-y, m) with the R = 0.2 m (green) and
     R = 0.45 m (red) circles of Fig. 8, the mean, the 95 % covariance ellipse
     and a text box with counts, radius percentiles and within-R fractions.
-``radius_histogram_ss<N>.png``
+``radius_histogram_ss<N>.<fmt>``
     Overlaid landing-radius histograms of all scenarios of one sea state.
-``xy_histograms.png``
+``xy_histograms.<fmt>``
     Overlaid histograms of the x and y landing offsets of all scenarios.
-``wdae_comparison.png``
+``wdae_comparison.<fmt>``
     Proposed method vs. "without disturbance adaptive estimation" (WDAE):
     for every ``NAME`` / ``NAME_wdae`` pair an overlaid scatter (top) and the
     empirical CDFs of the landing radius (bottom).  Written only if a pair
     exists.
-``scatter_overview.png``
+``sea_state_trend.<fmt>``
+    r50, r95 and the fraction within 0.45 m against sea state (a study of
+    three sea states or more).
+``scatter_overview.<fmt>``
     A grid of small scatter panels, one per scenario, on shared axes.
 
 Only samples with ``status == "landed"`` (and finite x, y) are drawn as
@@ -44,6 +47,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Ellipse
 
+from landing_jax.plotting import output
+from landing_jax.plotting.labels import sigma_text
+
 __all__ = [
     "CHI2_2DOF_95",
     "RADIUS_INNER_M",
@@ -52,8 +58,8 @@ __all__ = [
     "plot_sweep",
 ]
 
-DPI = 120
-"""Resolution of the written PNG files, dots per inch."""
+DPI = output.DEFAULT_DPI
+"""Default resolution of the written PNG files, dots per inch."""
 
 RADIUS_INNER_M = 0.2
 """Green circle of Fig. 8: landing-point boundary achieved by RAC at wind 1 / sea state 2, m."""
@@ -112,6 +118,7 @@ class _Scenario:
     samples: int
     counts: dict[str, int]
     info: Mapping[str, Any] = field(default_factory=dict)
+    options: Mapping[str, Any] = field(default_factory=dict)  # the scenario's [options] (turbulence unit)
     unsafe: np.ndarray | None = None  # (K,) bool: landed but broke a [landing_criteria] limit (None: no column)
 
     @property
@@ -151,6 +158,8 @@ def _load(landings: Mapping[str, np.ndarray], summary: Mapping) -> list[_Scenari
             raise ValueError(f"column {key!r} has length {arr.size}, 'scenario' has {m}")
 
     infos: Mapping[str, Any] = dict(summary.get("scenarios") or {})
+    configs: Mapping[str, Any] = summary.get("configs") or {}
+    base_options: Mapping[str, Any] = summary.get("options") or {}
     names = list(infos)
     for name in dict.fromkeys(scen.tolist()):
         if name not in infos:
@@ -173,7 +182,8 @@ def _load(landings: Mapping[str, np.ndarray], summary: Mapping) -> list[_Scenari
         unsafe = None
         if "safe" in landings:
             unsafe = ~np.asarray(landings["safe"], bool).reshape(-1)[rows][landed]
-        out.append(_Scenario(name, xs, ys, rs, samples, counts, info, unsafe))
+        options = (configs.get(name) or {}).get("options") or base_options
+        out.append(_Scenario(name, xs, ys, rs, samples, counts, info, options, unsafe))
     return out
 
 
@@ -247,13 +257,6 @@ def _new_figure(figsize: tuple[float, float]) -> Figure:
     return fig
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    """Write ``fig`` to ``path`` as PNG at :data:`DPI` and release it."""
-    try:
-        fig.savefig(path, dpi=DPI, format="png")
-    finally:
-        fig.clear()
-    return path
 
 
 def _circle_handles() -> list[Line2D]:
@@ -346,13 +349,12 @@ def _stats_text(s: _Scenario) -> str:
 
 
 def _title(s: _Scenario) -> str:
-    """``"<name> — sea state N, σ_wind = s, start: hover"`` (+ ``", WDAE"``)."""
+    """``"<name> — sea state N, turbulence σ = s m/s, rad/s, start: hover"`` (+ ``", WDAE"``)."""
     info = s.info
     ss = info.get("sea_state")
-    sigma = _float_or_none(info.get("wind_sigma"))
     parts = [
         f"sea state {ss if ss is not None else '?'}",
-        f"σ_wind = {sigma:g}" if sigma is not None else "σ_wind = ?",
+        sigma_text(_float_or_none(info.get("wind_sigma")), s.options),
         f"start: {info.get('start') or '?'}",
     ]
     if info.get("wdae"):
@@ -647,8 +649,9 @@ def _fig_sea_state_trend(scenarios: Sequence[_Scenario]) -> Figure:
     return fig
 
 
-def plot_sweep(landings: Mapping[str, np.ndarray], summary: Mapping, out_dir: str | Path) -> list[Path]:
-    """Write the Monte-Carlo landing-point figures of a scenario sweep as PNGs.
+def plot_sweep(landings: Mapping[str, np.ndarray], summary: Mapping, out_dir: str | Path,
+               fmt: str = output.DEFAULT_FORMAT, dpi: float = output.DEFAULT_DPI) -> list[Path]:
+    """Write the Monte-Carlo landing-point figures of a scenario sweep as ``fmt`` (png, svg, pdf) at ``dpi``.
 
     Args:
         landings: per-sample table, columns of equal length M (one row per
@@ -671,13 +674,17 @@ def plot_sweep(landings: Mapping[str, np.ndarray], summary: Mapping, out_dir: st
             ``within = {"0.2": {"fraction", "ci95": [lo, hi]}, "0.45": {...}}``.
             Any value may be ``None`` (nothing landed); missing counts are
             taken from ``landings``.
-        out_dir: directory for the PNGs; created (with parents) if missing.
+            ``summary["configs"][name]["options"]`` (else ``summary["options"]``)
+            gives the unit of the turbulence intensity in the titles.
+        out_dir: directory for the figures; created (with parents) if missing.
+        fmt: file format, ``output.FORMATS``; dpi: resolution of png (default 120).
 
     Returns:
-        Paths of the written files (dpi 120), in this order:
+        Paths of the written files (``.png`` below stands for ``.<fmt>``), in this order:
         ``scatter_<scenario>.png`` per scenario (summary order; characters
-        outside ``[A-Za-z0-9_.-]`` become ``_``), ``radius_histogram_ss<N>.png``
+        outside ``[A-Za-z0-9_.-]`` become ``_``), ``radius_histogram_ss<N>.<fmt>``
         per distinct sea state (ascending), ``xy_histograms.png``,
+        ``sea_state_trend.png`` (three sea states or more),
         ``wdae_comparison.png`` (only when some ``NAME`` and ``NAME_wdae``
         are both present) and ``scatter_overview.png``.
 
@@ -685,13 +692,17 @@ def plot_sweep(landings: Mapping[str, np.ndarray], summary: Mapping, out_dir: st
         KeyError: a required column of ``landings`` is missing.
         ValueError: the columns have different lengths.
     """
+    output.check_format(fmt, dpi)
     scenarios = _load(landings, summary)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
 
+    def _save(fig: Figure, path: Path) -> Path:
+        return output.save(fig, path, fmt, dpi)
+
     for s in scenarios:
-        paths.append(_save(_fig_scatter(s), out / f"scatter_{_safe_name(s.name)}.png"))
+        paths.append(_save(_fig_scatter(s), out / f"scatter_{_safe_name(s.name)}"))
 
     groups: dict[str, list[tuple[int, _Scenario]]] = {}
     for k, s in enumerate(scenarios):
@@ -701,17 +712,17 @@ def plot_sweep(landings: Mapping[str, np.ndarray], summary: Mapping, out_dir: st
         return (0, int(key), "") if key.isdigit() else (1, 0, key)
 
     for key in sorted(groups, key=_order):
-        paths.append(_save(_fig_radius_histogram(groups[key], key), out / f"radius_histogram_ss{key}.png"))
+        paths.append(_save(_fig_radius_histogram(groups[key], key), out / f"radius_histogram_ss{key}"))
 
-    paths.append(_save(_fig_xy_histograms(scenarios), out / "xy_histograms.png"))
+    paths.append(_save(_fig_xy_histograms(scenarios), out / "xy_histograms"))
 
     if len({k for k in groups if k.isdigit()}) >= 3:  # a sea-state study (configs/studies/sea_states.toml)
-        paths.append(_save(_fig_sea_state_trend(scenarios), out / "sea_state_trend.png"))
+        paths.append(_save(_fig_sea_state_trend(scenarios), out / "sea_state_trend"))
 
     by_name = {s.name: s for s in scenarios}
     pairs = [(s, by_name[s.name + WDAE_SUFFIX]) for s in scenarios if s.name + WDAE_SUFFIX in by_name]
     if pairs:
-        paths.append(_save(_fig_wdae(pairs), out / "wdae_comparison.png"))
+        paths.append(_save(_fig_wdae(pairs), out / "wdae_comparison"))
 
-    paths.append(_save(_fig_overview(scenarios), out / "scatter_overview.png"))
+    paths.append(_save(_fig_overview(scenarios), out / "scatter_overview"))
     return paths

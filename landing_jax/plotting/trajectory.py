@@ -35,10 +35,12 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from landing_jax.plotting import output
+
 __all__ = ["FIGURE_NAMES", "REQUIRED_KEYS", "plot_trajectory"]
 
-DPI = 120
-"""Resolution of the written PNG files, dots per inch."""
+DPI = output.DEFAULT_DPI
+"""Default resolution of the written PNG files, dots per inch."""
 
 FIGURE_NAMES: tuple[str, ...] = (
     "trajectory.png",
@@ -48,7 +50,7 @@ FIGURE_NAMES: tuple[str, ...] = (
     "wind.png",
     "estimates.png",
 )
-"""File names written by :func:`plot_trajectory`, in order."""
+"""File names written by :func:`plot_trajectory`, in order (``.png``: the suffix of the chosen format)."""
 
 # key -> expected trailing shape after the leading time axis N
 # (None marks a 0-d scalar that has no time axis).
@@ -238,14 +240,10 @@ def _suptitle(fig: Figure, what: str, title: str) -> None:
     fig.suptitle(f"{title} — {what}" if title else what, fontsize=13)
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    """Lay out, write ``fig`` to ``path`` as PNG at :data:`DPI`, release it."""
-    try:
-        fig.tight_layout()
-        fig.savefig(path, dpi=DPI, format="png")
-    finally:
-        fig.clear()
-    return path
+def _save(fig: Figure, path: Path, fmt: str, dpi: float) -> Path:
+    """Lay out, write ``fig`` to ``path`` as ``fmt`` at ``dpi`` (``output.save``), release it."""
+    fig.tight_layout()
+    return output.save(fig, path, fmt, dpi)
 
 
 # --------------------------------------------------------------------------
@@ -560,9 +558,13 @@ _BUILDERS = (
 # public entry point
 # --------------------------------------------------------------------------
 def plot_trajectory(
-    traj: Mapping[str, np.ndarray], out_dir: str | Path, title: str = ""
+    traj: Mapping[str, np.ndarray],
+    out_dir: str | Path,
+    title: str = "",
+    fmt: str = output.DEFAULT_FORMAT,
+    dpi: float = output.DEFAULT_DPI,
 ) -> list[Path]:
-    """Write the paper-style result figures of one simulated landing as PNGs.
+    """Write the paper-style result figures of one simulated landing as ``fmt`` (png, svg, pdf) at ``dpi``.
 
     Args:
         traj: logged trajectory; arrays over N time samples, SI units,
@@ -589,23 +591,25 @@ def plot_trajectory(
               ``relative_position_setpoint_m`` (3,) m.
 
             Extra keys (e.g. body-frame velocities, vessel attitude) are ignored.
-        out_dir: directory for the PNGs; created (with parents) if missing.
+        out_dir: directory for the figures; created (with parents) if missing.
         title: text prefixed to every figure's suptitle (e.g. ``"RPC"``).
+        fmt: file format (``output.FORMATS``); dpi: resolution of png (default 120).
 
     Returns:
         Paths of the written files, in the order of :data:`FIGURE_NAMES`:
         ``trajectory.png``, ``relative_position.png``, ``attitude.png``,
-        ``controls.png``, ``wind.png``, ``estimates.png`` (dpi 120).
+        ``controls.png``, ``wind.png``, ``estimates.png`` (with the suffix of ``fmt``).
 
     Raises:
         KeyError: a required key (see :data:`REQUIRED_KEYS`) is missing; the
             message names it.
         ValueError: an array has an inconsistent shape.
     """
+    output.check_format(fmt, dpi)
     data = _load(traj)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     for name, build in zip(FIGURE_NAMES, _BUILDERS, strict=True):
-        paths.append(_save(build(data, title), out / name))
+        paths.append(_save(build(data, title), out / name, fmt, dpi))
     return paths
