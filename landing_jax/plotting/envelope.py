@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,14 @@ SINGLE_SECTOR_DEG = 30.0
 """Angular width of the sector of a heading axis with one value, deg."""
 ANNOTATE_CELLS = 150  # annotate p_safe on panels of at most this many cells ...
 COUNT_CELLS = 48  # ... and the safe/samples count on panels of at most this many
+OUTLINE_GID = "level-outline"
+"""``gid`` of the line around the cells that reach the level (an svg group id; tests look for it)."""
+
+
+def _wrap(text: str, width_in: float, fontsize: float) -> str:
+    """``text`` with each line wrapped to a figure ``width_in`` inches wide at ``fontsize`` pt."""
+    chars = max(30, int(width_in * 72 / (0.56 * fontsize)))
+    return "\n".join(textwrap.fill(line, chars) for line in text.split("\n"))
 
 
 def _value(row: Mapping[str, Any], key: str) -> float:
@@ -169,7 +178,7 @@ def _pair_figures(rows: list[dict[str, Any]], axes: Sequence[str], draw, colorba
         bar = fig.colorbar(image, ax=grid_axes, shrink=0.8)
         bar.set_label(colorbar_label, fontsize=9)
         bar.ax.tick_params(labelsize=8)
-        fig.suptitle(title(outlined), fontsize=10)
+        fig.suptitle(_wrap(title(outlined), fig.get_figwidth(), 10), fontsize=10)
         figures.append((f"{pair[0]}__{pair[1]}", fig))
     return figures
 
@@ -183,7 +192,7 @@ def _outline_cells(ax, inside: np.ndarray) -> bool:
         else:
             segments.append([(i - 0.5, j - 0.5), (i + 0.5, j - 0.5)])
     if segments:
-        ax.add_collection(LineCollection(segments, colors="k", linewidths=2.2, zorder=4))
+        ax.add_collection(LineCollection(segments, colors="k", linewidths=2.2, zorder=4, gid=OUTLINE_GID))
     return bool(segments)
 
 
@@ -243,8 +252,9 @@ def envelope_figures(rows: list[dict[str, Any]], axes: Sequence[str], level: flo
         ax.set_ylim(-0.02, 1.02)
         ax.legend(fontsize=8)
         reached = int(np.sum(np.nan_to_num(lo, nan=-1.0) >= level))
-        ax.set_title("P(safe landing)" + (f", {per_cell}" if per_cell else "") +
-                     f"\n{reached} of {x.size} values with Wilson 95 % lower bound ≥ {level:g}", fontsize=9)
+        ax.set_title(_wrap("P(safe landing)" + (f", {per_cell}" if per_cell else "") +
+                           f"\n{reached} of {x.size} values with Wilson 95 % lower bound ≥ {level:g}", 6.0, 9),
+                     fontsize=9)
         figures.append((f"envelope_{key}", fig))
     polar = polar_figure(rows, axes, level, options)
     if polar is not None:
@@ -353,7 +363,7 @@ def polar_figure(rows: list[dict[str, Any]], axes: Sequence[str], level: float,
             else:  # an arc, at the radius edge j, between angle edges i and i + 1
                 lines.append(_arc(t_edges[i], t_edges[i + 1], r_edges[j]))
         if lines:
-            ax.add_collection(LineCollection(lines, colors="k", linewidths=2.2, zorder=4))
+            ax.add_collection(LineCollection(lines, colors="k", linewidths=2.2, zorder=4, gid=OUTLINE_GID))
             outlined = True
         if theta.size * radius.size <= ANNOTATE_CELLS:
             for i, j in itertools.product(range(theta.size), range(radius.size)):
@@ -362,6 +372,7 @@ def polar_figure(rows: list[dict[str, Any]], axes: Sequence[str], level: float,
                             f"{p[i, j]:.2f}", ha="center", va="center", fontsize=8,
                             fontweight="bold" if inside[i, j] else "normal")
         ax.set_ylim(r_edges[0], r_edges[-1])
+        ax.set_rorigin(r_edges[0] - (r_edges[1] - r_edges[0]))  # a hole at the pole: the inner ring is not a point
         ax.set_xticks(np.radians(theta), [f"{v % 360:g}°" for v in theta], fontsize=8)
         partial = t_edges[-1] - t_edges[0] < 359.0
         if partial:  # a sector of the circle: the headings run over part of it only
@@ -377,8 +388,8 @@ def polar_figure(rows: list[dict[str, Any]], axes: Sequence[str], level: float,
     bar.set_label("P(safe landing)", fontsize=9)
     bar.ax.tick_params(labelsize=8)
     per_cell = samples_text(rows)
-    fig.suptitle("SHOL-style envelope: P(safe landing)" + (f", {per_cell}" if per_cell else "") +
-                 f"\n{level_text(rows, level, outlined)}", fontsize=10)
+    fig.suptitle(_wrap("SHOL-style envelope: P(safe landing)" + (f", {per_cell}" if per_cell else "") +
+                       f"\n{level_text(rows, level, outlined)}", fig.get_figwidth(), 10), fontsize=10)
     return fig
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib
 from matplotlib.figure import Figure
 
 FORMATS = ("png", "svg", "pdf")
@@ -52,12 +53,15 @@ def release(fig: Figure) -> None:
 
 
 def save(fig: Figure, path: str | Path, fmt: str = DEFAULT_FORMAT, dpi: float = DEFAULT_DPI) -> Path:
-    """Write ``fig`` to ``path`` with the suffix of ``fmt`` (``with_format``), then ``release`` it; returns
-    the path written."""
+    """Write ``fig`` to ``path`` with the suffix of ``fmt`` (``with_format``; its directory is created),
+    then ``release`` it; returns the path written. svg files get a fixed id salt (the same figure, the same
+    file)."""
     check_format(fmt, dpi)
     path = with_format(path, fmt)
+    path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        fig.savefig(path, dpi=dpi, format=fmt, metadata=_METADATA[fmt])
+        with matplotlib.rc_context({"svg.hashsalt": "landing-jax"}):
+            fig.savefig(path, dpi=dpi, format=fmt, metadata=_METADATA[fmt])
     finally:
         release(fig)
     return path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -55,7 +56,9 @@ def sea_state_figure(config: dict, comp: Any, table: Any, duration_s: float = 60
     ax.plot(w, np.degrees(amp[:, 2]), label="pitch (deg/m)")
     ax.set_xlabel("wave frequency w (rad/s)")
     ax.set_ylabel("response amplitude per m of wave\n(m/m, deg/m)")
-    ax.set_title(f"response operators at wave heading {ves['wave_heading_deg']:g} deg\n{table.name}", fontsize=10)
+    # the table's name is its provenance, long: its first clause (the hull), wrapped to the panel's width
+    hull = textwrap.fill(textwrap.shorten(table.name.split(";")[0], 170, placeholder=" ..."), 95)
+    ax.set_title(f"response operators at wave heading {ves['wave_heading_deg']:g} deg\n{hull}", fontsize=9)
     ax.legend(fontsize=8)
     t = np.arange(0.0, duration_s, 0.05)
     motion = seas.response(comp, t)
