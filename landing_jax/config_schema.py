@@ -181,7 +181,7 @@ UNITS: dict[str, str] = {
     "vessel.disturbance_amplitude": "m/s^2 (rad/s^2 on roll/pitch)", "vessel.rotational_disturbance":
     "rad/s^2, rad/s^2, N m", "vessel.jonswap_gamma": "-", "vessel.spreading_s": "-", "vessel.wave_components": "-",
     "wind.condition": "-", "wind.steady": "N (forces), N m (torques)", "wind.gust_amplitude": "N",
-    "wind.sigma": "m/s (drag coupling) or N (force coupling)", "wind.noise_intensity": "-",
+    "wind.sigma": "m/s, rad/s (drag coupling) or N, N m (force coupling)", "wind.noise_intensity": "-",
     "controller.estimates.force_bound": "N", "controller.estimates.torque_bound": "N m",
     "sweep.samples": "samples", "sweep.chunk_size": "samples", "controller.rpc.omega_n": "rad/s",
 }
@@ -205,6 +205,16 @@ def unit(key: str, comment: str = "") -> str:
     if match:
         return match.group(1)
     return "-"
+
+
+def split_unit(key: str) -> tuple[str, str]:
+    """(the key's last part without its unit suffix, its unit): ``"vessel.wave_heading_deg"`` -> ``("wave_heading",
+    "deg")``; a key without a suffix keeps its name, with the unit of ``unit``."""
+    leaf = key.rsplit(".", 1)[-1]
+    for suffix, _ in _SUFFIX_UNITS:
+        if leaf.endswith(suffix) and len(leaf) > len(suffix):
+            return leaf[: -len(suffix)], unit(key)
+    return leaf, unit(key)
 
 
 def _choices_text(choices: Sequence[str]) -> str:

@@ -124,7 +124,7 @@ def test_axis_label_words_and_units():
     assert axis_label("mission.some_time_s") == "some time (s)"
     assert axis_label("saturation.torque_max_N_m") == "torque max (N m)"
     assert axis_label("saturation.thrust_max_N") == "thrust max (N)"
-    assert axis_label("controller.rpc.omega_n") == "omega n (-)"
+    assert axis_label("controller.rpc.omega_n") == "omega n (rad/s)"  # the configuration reference's unit
     assert axis_label("wind.gust_frequency_radps") == "gust frequency (rad/s)"
     assert value_text("vessel.wave_heading_deg", 90) == "wave heading = 90 deg"
     assert value_text("vessel.sea_state", 5) == "sea state = 5"

@@ -2,14 +2,16 @@
 
 The figures name a quantity in words with its SI unit ("wave heading (deg)"), never by its raw config key
 (``vessel.wave_heading_deg``). ``AXIS_LABELS`` holds the keys an envelope is usually drawn over; any other
-key is labelled from its last part, with the unit read from its suffix (``_deg``, ``_m``, ``_s``, ``_mps``,
-``_N``, ...; ``UNIT_SUFFIXES``).
+key is labelled from its last part, with the unit of the configuration reference (``config_schema.unit``:
+the key's suffix ``_deg``, ``_m``, ``_s``, ``_mps``, ``_N``, ... or its table entry).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from typing import Any
+
+from landing_jax import config_schema as schema
 
 # The units of the wind keys follow landing_jax/physics/wind.py and the comments of defaults/default.toml:
 # the steady wind is added to the forces (N) and torques (N m); the turbulence filters' output is a gust
@@ -45,38 +47,16 @@ AXIS_LABELS: dict[str, tuple[str, str]] = {
 }
 """Config key used as a figure axis -> (the quantity in words, its unit; ``-`` for a pure number)."""
 
-UNIT_SUFFIXES: tuple[tuple[str, str], ...] = (
-    ("_N_m_s_per_rad", "N m s/rad"),
-    ("_N_s_per_m", "N s/m"),
-    ("_m_per_s2", "m/s²"),
-    ("_kg_m2", "kg m²"),
-    ("_radps", "rad/s"),
-    ("_mps", "m/s"),
-    ("_deg", "deg"),
-    ("_rad", "rad"),
-    ("_N_m", "N m"),
-    ("_Nm", "N m"),
-    ("_kg", "kg"),
-    ("_N", "N"),
-    ("_m", "m"),
-    ("_s", "s"),
-)
-"""Key suffix -> unit, longest first (``_N_m`` before ``_N`` and ``_m``)."""
-
-
 def words_and_unit(key: str, options: Mapping[str, Any] | None = None) -> tuple[str, str]:
     """(the quantity in words, its unit) of the config key ``key``: from ``AXIS_LABELS``, else the key's
-    last part with underscores as spaces and the unit of its suffix (``UNIT_SUFFIXES``; ``-`` without one).
+    last part with underscores as spaces and its unit (``config_schema.split_unit``; ``-`` without one).
     ``options``: the run's ``[options]`` table, for the unit of ``wind.sigma`` (``sigma_unit``)."""
     if key == "wind.sigma":
         return AXIS_LABELS[key][0], sigma_unit(options)
     if key in AXIS_LABELS:
         return AXIS_LABELS[key]
-    name = key.rsplit(".", 1)[-1]
-    for suffix, unit in UNIT_SUFFIXES:
-        if name.endswith(suffix) and len(name) > len(suffix):
-            return name[: -len(suffix)].replace("_", " "), unit
-    return name.replace("_", " "), "-"
+    words, unit = schema.split_unit(key)
+    return words.replace("_", " "), unit.replace("^2", "²")
 
 
 def axis_label(key: str, options: Mapping[str, Any] | None = None) -> str:
