@@ -572,9 +572,13 @@ def _fmt(x) -> str:
     return "n/a" if x is None else f"{x:.3f}"
 
 
-def plot(records: list[dict], summary: dict, out_dir: Path) -> list[Path]:
-    """``bench_throughput.png`` (log-log throughput against batch) and ``bench_scaling.png``."""
+def plot(records: list[dict], summary: dict, out_dir: Path, figure_format: str = "png",
+         figure_dpi: float = 120) -> list[Path]:
+    """``bench_throughput`` (log-log throughput against batch) and ``bench_scaling``, as ``figure_format``
+    (png, svg or pdf; png at ``figure_dpi``)."""
     import matplotlib
+
+    from landing_jax.plotting.output import save
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -606,9 +610,7 @@ def plot(records: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    paths = [out_dir / "bench_throughput.png"]
-    fig.savefig(paths[0], dpi=120)
-    plt.close(fig)
+    paths = [save(fig, out_dir / "bench_throughput", figure_format, figure_dpi)]
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     h = summary.get("horizon")
@@ -654,13 +656,12 @@ def plot(records: list[dict], summary: dict, out_dir: Path) -> list[Path]:
         if not a.has_data():
             a.text(0.5, 0.5, "no engine series in this run", ha="center", va="center", transform=a.transAxes)
     fig.tight_layout()
-    paths.append(out_dir / "bench_scaling.png")
-    fig.savefig(paths[1], dpi=120)
-    plt.close(fig)
+    paths.append(save(fig, out_dir / "bench_scaling", figure_format, figure_dpi))
     return paths
 
 
-def write_outputs(records: list[dict], out_dir: Path, meta: dict | None = None) -> dict:
+def write_outputs(records: list[dict], out_dir: Path, meta: dict | None = None, figure_format: str = "png",
+                  figure_dpi: float = 120) -> dict:
     """``bench.json`` (the records), ``bench_summary.json`` (scaling, best rates, ratios) and the figures."""
     from landing_jax.provenance import atomic_write_json
 
@@ -669,7 +670,7 @@ def write_outputs(records: list[dict], out_dir: Path, meta: dict | None = None) 
     summary = scaling(records)
     summary["meta"] = meta or {}
     atomic_write_json(out_dir / "bench.json", records)
-    paths = plot(records, summary, out_dir)
+    paths = plot(records, summary, out_dir, figure_format, figure_dpi)
     summary["figures"] = [p.name for p in paths]
     atomic_write_json(out_dir / "bench_summary.json", summary)
     return summary
@@ -685,7 +686,8 @@ def _save_partial(records: list[dict], failed: list[dict], out_dir: Path) -> Non
         atomic_write_json(out_dir / "bench_failed.json", failed)
 
 
-def run_bench(quick: bool, out_dir: str | Path, echo=print, specs: list[dict] | None = None) -> list[dict]:
+def run_bench(quick: bool, out_dir: str | Path, echo=print, specs: list[dict] | None = None,
+              figure_format: str = "png", figure_dpi: float = 120) -> list[dict]:
     """Run the benchmark (every measurement in a fresh subprocess), write the outputs, print the table.
 
     ``specs`` overrides ``plan(quick)`` (tests use a tiny one). Every implementation's imports are checked
@@ -725,7 +727,7 @@ def run_bench(quick: bool, out_dir: str | Path, echo=print, specs: list[dict] | 
         meta["jax_version"] = jax.__version__
     except ImportError:  # pragma: no cover
         pass
-    summary = write_outputs(records, out_dir, meta)
+    summary = write_outputs(records, out_dir, meta, figure_format, figure_dpi)
     echo(format_table(records))
     echo(format_scaling(summary))
     echo(f"wrote {out_dir}/bench.json, {out_dir}/bench_summary.json and {', '.join(summary['figures'])} "

@@ -547,12 +547,15 @@ def _fmt(x) -> str:
 
 def _print_plan(p: dict) -> None:
     """The ``sweep --dry-run`` report."""
+    from landing_jax.plotting.labels import sigma_text
+
     typer.echo(f"plan: {len(p['scenarios'])} scenario(s) x {p['samples_per_scenario']} samples = {p['samples']} "
                f"samples, seed {p['seed']}, {'/'.join(p['dtypes'])}, dt {'/'.join(f'{d:g}' for d in p['dt_s'])} s")
     for s in p["scenarios"]:
-        wind = f"wind {s['wind_steady']:g} N, sigma {s['wind_sigma']:g}" + (
+        sigma = sigma_text(s["wind_sigma"], {"turbulence_coupling": s.get("turbulence_coupling", "drag")})
+        wind = f"steady wind {s['wind_steady']:g} N, {sigma}" + (
             f" (condition {s['wind_condition']})" if s["wind_condition"] else "")
-        typer.echo(f"  {s['name']:22s} start {s['start']:8s} sea state {s['sea_state']}  {wind:34s} "
+        typer.echo(f"  {s['name']:22s} start {s['start']:8s} sea state {s['sea_state']}  {wind:52s} "
                    f"WDAE {'yes' if s['wdae'] else 'no ':3s}  {s['duration_s']:g} s ({s['steps']} steps)  "
                    f"{s['chunks']} chunk(s)")
     typer.echo(f"chunks: {p['chunks']} of {p['chunk_size']} samples (batches padded to {p['batch']}); "
@@ -970,13 +973,16 @@ def tuning_study(
 def bench(
     quick: Annotated[bool, typer.Option("--quick", help="Fewer batch sizes, short horizons (< 5 min).")] = False,
     out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("results/bench"),
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Throughput benchmark: the engine against NumPy, SciPy and diffrax; writes bench.json and plots."""
     from landing_jax.bench import BenchError, MissingExtra, run_bench
 
+    figures = _figure_format(figure_format, dpi)
     out_dir(out)
     try:
-        run_bench(quick, out, echo=typer.echo)
+        run_bench(quick, out, echo=typer.echo, figure_format=figures[0], figure_dpi=figures[1])
     except MissingExtra as err:
         fail(str(err), code=2)
     except BenchError as err:
@@ -991,8 +997,11 @@ def reproduce(
     out: Annotated[Path, typer.Option("--out", help="Report directory.")] = Path("results/reproduce"),
     seed: Annotated[int, typer.Option("--seed", help="Master seed of every run.")] = 0,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bars or stage lines.")] = False,
+    figure_format: FormatOpt = "png",
+    dpi: DpiOpt = 120,
 ) -> None:
     """Run Section 5 (RPC, RAC, Fig. 8, WDAE, paper-literal options); write DIR/report.md beside the paper's claims."""
+    figures = _figure_format(figure_format, dpi)
     from landing_jax.montecarlo.driver import SweepError
     from landing_jax.reproduce import ReproduceError
     from landing_jax.reproduce import reproduce as run
@@ -1002,7 +1011,8 @@ def reproduce(
     out_dir(out)
     try:
         report = run(out, samples=samples, seed=seed, progress=not no_progress,
-                     log=lambda message: typer.echo(message, err=True))
+                     log=lambda message: typer.echo(message, err=True), figure_format=figures[0],
+                     figure_dpi=figures[1])
     except (ConfigError, ReproduceError, SweepError) as err:
         fail(str(err))
     except OSError as err:

@@ -39,6 +39,7 @@ import numpy as np
 
 from landing_jax import config as cfg
 from landing_jax.analysis.statistics import wilson_interval
+from landing_jax.plotting.output import save, with_format
 from landing_jax.provenance import atomic_write_json, atomic_write_text, run_metadata
 
 try:
@@ -436,7 +437,8 @@ def option_study_text(samples: int, chunk_size: int, seed: int) -> str:
                                     "written by `landing-jax reproduce`; rerun with `landing-jax sweep <this file>`.")
 
 
-def _run_study(study, dest: Path, progress: bool) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def _run_study(study, dest: Path, progress: bool, fmt: str = "png",
+               dpi: float = 120) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Run ``study`` in a scratch directory beside ``dest`` and keep only its tables and figures in ``dest``
     (no chunk files), replacing what a previous run left there."""
     from landing_jax.montecarlo.driver import read_landings_csv, run_sweep
@@ -444,19 +446,20 @@ def _run_study(study, dest: Path, progress: bool) -> tuple[dict[str, Any], dict[
     work = dest.with_name(f".{dest.name}.work")
     if work.exists():
         shutil.rmtree(work)
-    summary = run_sweep(study, work, progress=progress, plots=True)
+    summary = run_sweep(study, work, progress=progress, plots=True, figure_format=fmt, figure_dpi=dpi)
     dest.mkdir(parents=True, exist_ok=True)
     for path in sorted(work.iterdir()):
-        if path.is_file() and (path.name in ("landings.csv", "summary.json") or path.suffix == ".png"):
+        if path.is_file() and (path.name in ("landings.csv", "summary.json") or path.suffix == f".{fmt}"):
             os.replace(path, dest / path.name)
     shutil.rmtree(work)
     return summary, read_landings_csv(dest / "landings.csv")
 
 
-def _prune_figures(directory: Path, keep: Sequence[str], note: str, drop_table: bool = False) -> None:
-    """Delete the PNGs of ``directory`` not in ``keep`` (and with ``drop_table`` its ``landings.csv``), so the
-    report stays small, and say so in its summary."""
-    for path in directory.glob("*.png"):
+def _prune_figures(directory: Path, keep: Sequence[str], note: str, drop_table: bool = False,
+                   fmt: str = "png") -> None:
+    """Delete the figures (``fmt`` files) of ``directory`` not in ``keep`` (and with ``drop_table`` its
+    ``landings.csv``), so the report stays small, and say so in its summary."""
+    for path in directory.glob(f"*.{fmt}"):
         if path.name not in keep:
             path.unlink()
     if drop_table:
@@ -757,7 +760,8 @@ def _band_plot(ax, t, series, color, label):
     ax.plot(t, pick(0.5), color=color, lw=1.6, label=f"{label}: median run")
 
 
-def plot_claims(rpc: Mapping[str, Any], rac: Mapping[str, Any], path: Path) -> Path:
+def plot_claims(rpc: Mapping[str, Any], rac: Mapping[str, Any], path: Path, fmt: str = "png",
+                dpi: float = 120) -> Path:
     """Errors behind the single-run claims, median and 95 % band over the recorded runs, with tolerances."""
     fig = _figure((13.0, 4.2))
     axes = fig.subplots(1, 3)
@@ -799,15 +803,11 @@ def plot_claims(rpc: Mapping[str, Any], rac: Mapping[str, Any], path: Path) -> P
     twin.legend(fontsize=7, loc="center right")
     for a in axes:
         a.grid(True, alpha=0.3)
-    try:
-        fig.tight_layout()
-        fig.savefig(path, dpi=120, format="png")
-    finally:
-        fig.clear()
-    return path
+    fig.tight_layout()
+    return save(fig, path, fmt, dpi)
 
 
-def plot_option_effects(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
+def plot_option_effects(rows: Sequence[Mapping[str, Any]], path: Path, fmt: str = "png", dpi: float = 120) -> Path:
     """r50 and r95 per option and start (log scale), with the R = 0.2 m and 0.45 m lines."""
     fig = _figure((11.0, 4.2))
     axes = fig.subplots(1, 2, sharey=True)
@@ -833,12 +833,8 @@ def plot_option_effects(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
         ax.grid(True, alpha=0.3, axis="y")
         ax.legend(fontsize=8)
     axes[0].set_ylabel("landing radius [m]")
-    try:
-        fig.tight_layout()
-        fig.savefig(path, dpi=120, format="png")
-    finally:
-        fig.clear()
-    return path
+    fig.tight_layout()
+    return save(fig, path, fmt, dpi)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -957,8 +953,9 @@ def render_markdown(report: Mapping[str, Any]) -> str:
     for key, sentence in report["option_summary"].items():
         lines.append(f"- {sentence} ({notes[key]}.)")
     lines += ["", "## Figures", ""]
+    fmt = report.get("figure_format", "png")
     for label, caption, paths in FIGURES:
-        present = [q for q in paths if q in report["figures"]]
+        present = [q for q in (str(with_format(p, fmt)) for p in paths) if q in report["figures"]]
         if not present:
             continue
         lines.append(f"### {label}: {caption}")
@@ -1017,7 +1014,8 @@ def render_html(markdown_text: str) -> str | None:
 
 def reproduce(out_dir: str | Path, samples: int = 1000, seed: int = 0, progress: bool = True,
               overrides: Iterable[str] = (), trajectory_samples: int | None = None,
-              option_samples: int | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
+              option_samples: int | None = None, log: Callable[[str], None] | None = None,
+              figure_format: str = "png", figure_dpi: float = 120) -> dict[str, Any]:
     """Run Section 5 and write ``out_dir/report.md``, ``report.json`` (and ``report.html``) with the figures.
 
     Args:
@@ -1029,6 +1027,8 @@ def reproduce(out_dir: str | Path, samples: int = 1000, seed: int = 0, progress:
         overrides: ``section.key=value`` applied to every run (after the run's own settings).
         trajectory_samples: recorded runs behind each single-run claim (default ``min(64, samples)``).
         option_samples: samples per scenario of the option study (default ``samples``).
+        figure_format, figure_dpi: the figures' file format (png, svg or pdf; the report links them) and the
+            resolution of png figures.
 
     Returns:
         The report data (as written to ``report.json``).
@@ -1075,9 +1075,12 @@ def reproduce(out_dir: str | Path, samples: int = 1000, seed: int = 0, progress:
 
     say(f"reproduce: [1/4] single runs (RPC 5.1, RAC 5.2 wind 1 and 2) into {out}")
     t0 = time.perf_counter()
-    single = {name: simulate(config, out / name, plots=True) for name, config in configs.items()}
-    _prune_figures(out / "rac_wind2", ("wind.png",), "only the wind figure is kept for the report (Fig. 6 top right); "
-                   "`landing-jax simulate configs/rac_wind2.toml` redraws all")
+    fmt, dpi = figure_format, figure_dpi
+    single = {name: simulate(config, out / name, plots=True, figure_format=fmt, figure_dpi=dpi)
+              for name, config in configs.items()}
+    _prune_figures(out / "rac_wind2", (f"wind.{fmt}",),
+                   "only the wind figure is kept for the report (Fig. 6 top right); "
+                   "`landing-jax simulate configs/rac_wind2.toml` redraws all", fmt=fmt)
     timing["single_runs_s"] = time.perf_counter() - t0
 
     say(f"reproduce: [2/4] {n_traj} recorded RPC and RAC runs for the single-run claims")
@@ -1088,24 +1091,24 @@ def reproduce(out_dir: str | Path, samples: int = 1000, seed: int = 0, progress:
 
     say(f"reproduce: [3/4] Fig. 8 study, {len(fig8_study.scenarios)} scenarios x {samples} samples")
     t0 = time.perf_counter()
-    fig8_summary, fig8_table = _run_study(fig8_study, out / "fig8", progress)
+    fig8_summary, fig8_table = _run_study(fig8_study, out / "fig8", progress, fmt, dpi)
     timing["fig8_study_s"] = time.perf_counter() - t0
 
     say(f"reproduce: [4/4] option study, {len(option_study.scenarios)} scenarios x {n_opt} samples")
     t0 = time.perf_counter()
-    option_summary, _ = _run_study(option_study, out / "options", progress)
-    variants = [f"scatter_{base}_{OPTION_SUFFIX[key]}.png" for base in OPTION_BASES for key, _, _ in PAPER_OPTIONS]
-    _prune_figures(out / "options", ("scatter_overview.png", *variants),
+    option_summary, _ = _run_study(option_study, out / "options", progress, fmt, dpi)
+    variants = [f"scatter_{base}_{OPTION_SUFFIX[key]}.{fmt}" for base in OPTION_BASES for key, _, _ in PAPER_OPTIONS]
+    _prune_figures(out / "options", (f"scatter_overview.{fmt}", *variants),
                    "the report keeps the statistics and the option variants' scatters; `landing-jax sweep "
-                   "configs/options.toml` rewrites the per-sample table and every figure", drop_table=True)
+                   "configs/options.toml` rewrites the per-sample table and every figure", drop_table=True, fmt=fmt)
     timing["option_study_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     claims = evaluate_claims(rpc, rac, single["rac"], fig8_summary, fig8_table, seed)
     effects, sentences = option_effects(option_summary)
-    plot_claims(rpc, rac, out / "claims.png")
-    plot_option_effects(effects, out / "option_effects.png")
-    figures = sorted(str(q.relative_to(out)) for q in out.rglob("*.png") if not q.name.startswith("."))
+    plot_claims(rpc, rac, out / f"claims.{fmt}", fmt, dpi)
+    plot_option_effects(effects, out / f"option_effects.{fmt}", fmt, dpi)
+    figures = sorted(str(q.relative_to(out)) for q in out.rglob(f"*.{fmt}") if not q.name.startswith("."))
     meta = run_metadata(configs["rac"])
     provenance = {k: meta[k] for k in ("landing_jax_version", "jax_version", "jaxlib_version", "numpy_version",
                                        "python_version", "backend", "device_count", "dtype", "dt_s",
@@ -1127,7 +1130,7 @@ def reproduce(out_dir: str | Path, samples: int = 1000, seed: int = 0, progress:
         "trajectory_samples": n_traj, "option_samples": n_opt, "overrides": list(overrides),
         "provenance": provenance, "rules": RULES,
         "claims": claims, "option_effects": effects, "option_summary": sentences,
-        "figures": figures, "config_files": config_files, "timing": timing,
+        "figures": figures, "figure_format": fmt, "config_files": config_files, "timing": timing,
         "fig8": {name: {k: s[k] for k in ("samples", "landed", "no_touchdown", "diverged", "mean_xy", "std_xy",
                                           "r50", "r95", "r_max", "within", "touchdown_time_median",
                                           "touchdown_speed_median", "hover_error_median", "descent_timeouts")}

@@ -163,7 +163,8 @@ def test_plot_redraws_an_envelope_and_refuses_a_bad_format(tmp_path):
     assert sorted(p.name for p in tmp_path.glob("*.svg")) == [
         "envelope_vessel.sea_state__vessel.wave_heading_deg.svg", "shol_polar.svg"]
     for command in (["plot", str(tmp_path)], ["simulate", "--out", str(tmp_path / "s")], ["sweep"], ["envelope"],
-                    ["envelope-compare", str(tmp_path), str(tmp_path)], ["sensitivity"], ["tune"]):
+                    ["envelope-compare", str(tmp_path), str(tmp_path)], ["sensitivity"], ["tune"],
+                    ["reproduce", "--out", str(tmp_path / "r")], ["bench", "--out", str(tmp_path / "b")]):
         bad = CliRunner().invoke(app, [*command, "--format", "gif"])
         assert bad.exit_code == 2 and "unknown figure format 'gif'" in bad.output, (command, bad.output)
         assert len(bad.output.strip().splitlines()) == 1

@@ -130,4 +130,4 @@ def test_bad_samples_is_one_line_exit_2(tmp_path):
     target = tmp_path / "file"
     target.write_text("x")
     result = CliRunner().invoke(app, ["reproduce", "--samples", "1", "--out", str(target), "--no-progress"])
-    assert result.exit_code == 2 and result.output.strip().startswith("error: output directory")
+    assert result.exit_code == 2 and result.output.strip() == f"error: --out '{target}' is a file, not a directory"

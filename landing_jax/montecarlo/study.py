@@ -52,6 +52,7 @@ class Scenario:
             **extra,
             "wind_steady": self.config["wind"]["steady"],
             "wind_sigma": self.config["wind"]["sigma"],
+            "turbulence_coupling": self.config["options"]["turbulence_coupling"],
             "wind_condition": self.config["wind"]["condition"],
             "wdae": not self.config["options"]["disturbance_adaptation"],
             "start": self.start,
