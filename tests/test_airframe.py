@@ -503,3 +503,23 @@ def test_delay_line_returns_the_command_of_d_steps_ago():
         hold, held = hold_step(hold, jnp.full(1, float(k)), 3)
         outs.append(float(held[0]))
     assert outs == [0.0, 0.0, 0.0, 3.0, 3.0, 3.0, 6.0]
+
+
+def test_gradients_flow_through_mixer_and_motors():
+    """Inside the limits d(achieved wrench)/d(command) is the identity; at a saturated command the Jacobian is
+    finite; the exact motor step's derivative in its time constant equals a central finite difference."""
+    mixer = make_mixer(vehicle_preset("iris"))
+    achieved = jax.jit(jax.jacfwd(lambda w: wrench_from_thrusts(mixer, allocate(mixer, w))))
+    np.testing.assert_allclose(achieved(jnp.array([15.0, 0.3, -0.2, 0.05])), np.eye(4), atol=1e-12)
+    assert np.all(np.isfinite(achieved(jnp.array([27.0, 2.0, -1.5, 1.0]))))
+    speed_jacobian = jax.jacfwd(lambda w: rotor_speed_command(mixer, allocate(mixer, w)))(jnp.array([15.0, 0, 0, 0.0]))
+    assert np.all(np.isfinite(speed_jacobian))
+
+    def after(tau):
+        params = _lag(tau, 2 * tau)
+        return motor_step(jnp.array([300.0, 900.0, 300.0, 900.0]), jnp.array([900.0, 300.0, 900.0, 300.0]),
+                          params, 0.01)
+
+    tau, step = 0.0125, 1e-6
+    derivative = jax.jacfwd(after)(tau)
+    np.testing.assert_allclose(derivative, (after(tau + step) - after(tau - step)) / (2 * step), rtol=1e-6)
