@@ -1,4 +1,4 @@
-"""The airframe's building blocks (issue 23): vehicle presets, motor lag, control allocation, and the
+"""The airframe's building blocks: vehicle presets, motor lag, control allocation, and the
 discrete-time control loop (zero-order hold and transport delay).
 
 One concept per module:
