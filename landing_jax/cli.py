@@ -840,7 +840,7 @@ def tune(
 ) -> None:
     """Tune gains by gradient descent (optax Adam) inside the stability conditions; held-out statistics."""
     from landing_jax.analysis.tuning import run_tuning, tuned_study_text
-    from landing_jax.config import to_toml
+    from landing_jax.config import read_keys_only, to_toml
     from landing_jax.plotting.analysis import plot_tuning_history
     from landing_jax.provenance import atomic_write_json, atomic_write_text
 
@@ -867,7 +867,7 @@ def tune(
     where = ", ".join(result["scenarios"])
     header = f"landing-jax: gains tuned for {result['metric']} on {where} ({steps} steps)"
     if len(chosen) == 1:
-        atomic_write_text(out / "tuned.toml", to_toml(tuned, header=header))
+        atomic_write_text(out / "tuned.toml", to_toml(read_keys_only(tuned), header=header))
     else:  # a study: the selected scenarios with the tuned gains in the base tables
         try:
             text = tuned_study_text(config, result["tuned_gains"], header)

@@ -297,6 +297,23 @@ def unread_keys(config: Config, keys: Iterable[str]) -> list[str]:
     return [r for r in (schema.unread_reason(k, flat) for k in sorted(keys) if k in flat) if r]
 
 
+def read_keys_only(config: Config) -> Config:
+    """A copy of ``config`` in which every key that no active model reads holds its default value: the same
+    run, written without values that would be refused as set-but-unread when the file is loaded again (a
+    scenario of a study carries the base's keys of the other scenarios, e.g. a mission trigger in a descent)."""
+    out = copy.deepcopy(config)
+    flat = _flatten(out)
+    for key in flat:
+        if not schema.is_read(key, flat):
+            default = get(_DEFAULT, key)
+            node = out
+            *head, leaf = key.split(".")
+            for part in head:
+                node = node[part]
+            node[leaf] = copy.deepcopy(default)
+    return out
+
+
 def check_reads_of(config: Config, keys: Iterable[str]) -> None:
     """Raise :class:`ConfigError` for the first of ``keys`` that no active model of ``config`` reads."""
     problems = unread_keys(config, keys)

@@ -267,3 +267,15 @@ def test_config_show_marks_set_and_unread_keys():
 
     parsed = tomllib.loads(text)  # the shown text is TOML: it round-trips to the configuration
     assert parsed["vessel"]["sea_state"] == 5 and math.isclose(parsed["simulation"]["dt_s"], 0.02)
+
+
+def test_a_scenarios_full_config_written_with_read_keys_only_loads_and_flies_the_same(tmp_path, numpy_build):
+    """tune writes one scenario's whole configuration; read_keys_only resets what that scenario does not read
+    (the other scenarios' base keys), so the file loads again and gives the engine the same inputs."""
+    from landing_jax.montecarlo.study import load_study
+
+    for scenario in load_study(None).scenarios:  # the Fig. 8 study: hover and mission scenarios
+        path = tmp_path / f"{scenario.name}.toml"
+        path.write_text(cfg.to_toml(cfg.read_keys_only(scenario.config)))
+        loaded = cfg.load_config(path)
+        assert _same(numpy_build(loaded), numpy_build(scenario.config)), scenario.name

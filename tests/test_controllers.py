@@ -145,9 +145,12 @@ def test_baseline_tilt_limit_is_reached_and_respected(name):
 
 @pytest.mark.parametrize("name,gains", [("pid", ("kp_vel_xy", "ki_vel_z")), ("geometric", ("k_v",))])
 def test_baseline_gain_gradient_matches_float64_finite_differences(name, gains):
-    study = load_study(None, ['simulation.dtype="float64"', "simulation.duration_s=3.0",
-                              f"controller.descent={name}"])
-    scenario = study.scenarios[0]  # w1_ss2, hover start, descent
+    # w1_ss2 of the Fig. 8 study (the default config: wind condition 1, sea state 2, hover start, descent); not
+    # the whole study, whose WDAE scenarios set options.disturbance_adaptation, which a baseline does not read
+    from landing_jax.montecarlo.study import Scenario
+
+    scenario = Scenario("w1_ss2", cfg.load_config(None, ['simulation.dtype="float64"', "simulation.duration_s=3.0",
+                                                         f"controller.descent={name}"]))
     params, settings = engine.scenario_model(scenario, mode="rac")
     keys = [f"controller.{name}.{gain}" for gain in gains]
     spec = sens.MetricSpec("mean_sq_radius")

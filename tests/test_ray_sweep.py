@@ -61,7 +61,7 @@ def test_ray_envelope_equals_the_local_envelope(tmp_path):
 
 
 def test_unreachable_ray_address_for_an_envelope_is_a_one_line_error(tmp_path):
-    result = CliRunner().invoke(app, ["envelope", "--axis", "vessel.sea_state=2,6", "--samples", "8",
+    result = CliRunner().invoke(app, ["envelope", "--axis", "vessel.sea_state=2,6", "--samples", "8", "--level", "0.5",
                                       "--ray", "127.0.0.1:1", "--out", str(tmp_path / "x"), "--no-plots",
                                       "--no-progress"])
     assert result.exit_code == 2, result.output

@@ -121,7 +121,7 @@ def test_dry_run_prints_the_plan_and_writes_nothing(study_path, float32_runs, tm
     text = fresh.output
     assert "plan: 2 scenario(s) x 32 samples = 64 samples, seed 0, float32, dt 0.02 s" in text
     assert "w1_ss2" in text and "w2_ss6" in text and "sea state 6" in text
-    assert "wind 1 N, sigma 15 (condition 2)" in text
+    assert "steady wind 1 N, turbulence σ = 15 m/s, rad/s (condition 2)" in text
     assert "chunks: 4 of 16 samples (batches padded to 32); 0 already saved, 4 to run; 1 executable(s) to compile" \
         in text
     assert "estimate (from a fixed cost per sample and step, not a measurement)" in text and "peak memory" in text
