@@ -4,7 +4,9 @@ dtype promotion is strict so that an accidental float64 constant cannot leak int
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -14,6 +16,25 @@ import pytest
 # In-process commands must not turn on the user's persistent compilation cache (tests/test_guard_rails.py
 # checks the cache in subprocesses of their own).
 os.environ.setdefault("LANDING_JAX_CACHE_DIR", "off")
+
+# One JAX persistent compilation cache for this test run, shared by the pytest-xdist workers: a program that
+# several tests, modules or both workers build (the same HLO: parameters passed as arguments) is compiled once
+# and loaded from disk after that (bit-identical: tests/test_guard_rails.py). A fresh directory per run, made
+# by the first process (the xdist controller, before it starts the workers, which inherit the variable) and
+# removed by it at the end, so a run never reuses another run's executables nor touches the user's cache. The
+# size limit makes JAX lock the directory (filelock), so a worker never reads an entry the other is writing.
+_XLA_CACHE_ENV = "LANDING_JAX_TESTS_XLA_CACHE"
+_OWN_XLA_CACHE = _XLA_CACHE_ENV not in os.environ
+if _OWN_XLA_CACHE:
+    os.environ[_XLA_CACHE_ENV] = tempfile.mkdtemp(prefix="landing-jax-tests-xla-")
+jax.config.update("jax_compilation_cache_dir", os.environ[_XLA_CACHE_ENV])
+jax.config.update("jax_compilation_cache_max_size", 16 * 2**30)
+
+
+def pytest_unconfigure(config):
+    if _OWN_XLA_CACHE:
+        shutil.rmtree(os.environ.pop(_XLA_CACHE_ENV), ignore_errors=True)
+
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
