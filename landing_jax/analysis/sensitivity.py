@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -270,12 +271,49 @@ def jacobian_fn(settings: Settings, keys: Sequence[str], specs: Sequence[MetricS
 
     One checkpointed forward pass and M backward passes (``jax.vjp`` with the M unit cotangents).
     """
-    f = batch_metrics(settings, keys, specs, seed, indices, checkpointed=True, block=block)
+    return _programs("reverse", settings, tuple(keys), tuple(specs), int(seed), _index_key(indices), block)
 
-    def value_and_jacobian(params, values):
-        value, pullback = jax.vjp(lambda v: f(params, v), values)
-        (jac,) = jax.vmap(pullback)(jnp.eye(len(specs), dtype=value.dtype))
-        return value, jac
+
+def forward_jacobian_fn(settings: Settings, keys: Sequence[str], specs: Sequence[MetricSpec], seed: int,
+                        indices: np.ndarray) -> Callable:
+    """A jitted ``(params, values (P,)) -> (metrics (M,), jacobian (M, P))`` in forward mode (``jax.jacfwd``
+    of the plain rollout: cheaper than ``jacobian_fn`` for a few parameters)."""
+    return _programs("forward", settings, tuple(keys), tuple(specs), int(seed), _index_key(indices), 50)
+
+
+def metrics_fn(settings: Settings, keys: Sequence[str], specs: Sequence[MetricSpec], seed: int,
+               indices: np.ndarray) -> Callable:
+    """The jitted ``batch_metrics`` of the plain rollout, ``(params, values (P,)) -> (M,)`` (the forward pass
+    of the finite-difference checks)."""
+    return _programs("metrics", settings, tuple(keys), tuple(specs), int(seed), _index_key(indices), 50)
+
+
+def _index_key(indices: np.ndarray) -> tuple[int, ...]:
+    return tuple(int(i) for i in np.asarray(indices).ravel())
+
+
+@functools.lru_cache(maxsize=16)
+def _programs(kind: str, settings: Settings, keys: tuple[str, ...], specs: tuple[MetricSpec, ...], seed: int,
+              indices: tuple[int, ...], block: int) -> Callable:
+    """One jitted function per (kind, settings, keys, metrics, seed, samples, block), kept for the process: a
+    study's scenarios, a ``sensitivity`` run and a study in the same process share the traced and compiled
+    programs (the parameters are an argument)."""
+    idx = np.asarray(indices, dtype=np.int64)
+    if kind == "metrics":
+        return jax.jit(batch_metrics(settings, keys, specs, seed, idx, checkpointed=False),
+                       compiler_options=compiler_options())
+    f = batch_metrics(settings, keys, specs, seed, idx, checkpointed=kind == "reverse", block=block)
+    if kind == "forward":
+
+        def value_and_jacobian(params, values):
+            return f(params, values), jax.jacfwd(lambda v: f(params, v))(values)
+
+    else:
+
+        def value_and_jacobian(params, values):
+            value, pullback = jax.vjp(lambda v: f(params, v), values)
+            (jac,) = jax.vmap(pullback)(jnp.eye(len(specs), dtype=value.dtype))
+            return value, jac
 
     return jax.jit(value_and_jacobian, compiler_options=compiler_options())
 
@@ -431,24 +469,34 @@ def run_sensitivity(scenario, names: Sequence[str], spec: MetricSpec, samples: i
     seed = config["simulation"]["seed"]
     indices = np.arange(samples)
     values = get_values(params, keys)
-    j_rev = objective(params, settings, keys, spec, seed, indices, checkpointed=True, block=block)
-    j_fwd = objective(params, settings, keys, spec, seed, indices, checkpointed=False)
     timing: dict[str, float] = {}
 
+    # The parameters are an argument of the programs, as in the studies (``studies.run_sensitivity_study``):
+    # the same compiled forward pass and jacobian serve every scenario whose settings agree.
     t0 = time.perf_counter()
-    forward = jax.jit(j_fwd, compiler_options=compiler_options()).lower(values).compile()
+    forward_exec = metrics_fn(settings, keys, [spec], seed, indices).lower(params, values).compile()
     timing["forward_compile_s"] = time.perf_counter() - t0
+
+    def forward(v):
+        return forward_exec(params, jnp.asarray(v, values.dtype))[0]
+
     t0 = time.perf_counter()
     value = float(forward(values))
     timing["forward_run_s"] = time.perf_counter() - t0
 
-    grad_fn, used_mode = gradient_fn(j_rev, j_fwd, len(keys), mode)
+    used_mode = ("forward" if len(keys) <= 2 else "reverse") if mode == "auto" else mode
+    if used_mode == "reverse":
+        grad_fn = jacobian_fn(settings, keys, [spec], seed, indices, block=block)
+    elif used_mode == "forward":
+        grad_fn = forward_jacobian_fn(settings, keys, [spec], seed, indices)
+    else:
+        raise ConfigError(f"unknown gradient mode '{mode}' (auto, forward, reverse)")
     t0 = time.perf_counter()
-    grad_exec = grad_fn.lower(values).compile()
+    grad_exec = grad_fn.lower(params, values).compile()
     timing["gradient_compile_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    _, grad = grad_exec(values)
-    grad = np.asarray(jax.block_until_ready(grad), float)
+    _, jac = grad_exec(params, values)
+    grad = np.asarray(jax.block_until_ready(jac), float)[0]
     timing["gradient_run_s"] = time.perf_counter() - t0
     timing["gradient_over_forward"] = timing["gradient_run_s"] / max(timing["forward_run_s"], 1e-12)
 

@@ -22,7 +22,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from landing_jax.analysis import sensitivity as sens
-from landing_jax.closed_loop import compiler_options
 from landing_jax.config import ConfigError
 
 STUDY_METRICS = ("mean_sq_radius", "mean_touchdown_speed", "landing_cost")
@@ -115,8 +114,7 @@ def run_sensitivity_study(study, samples: int, names: Sequence[str] = STUDY_PARA
         compile_s = time.perf_counter() - t0
         check_compile_s, fwd_exec = 0.0, None
         if check_count:
-            forward = jax.jit(sens.batch_metrics(settings, keys, specs, seed, indices, checkpointed=False),
-                              compiler_options=compiler_options())
+            forward = sens.metrics_fn(settings, keys, specs, seed, indices)
             t0 = time.perf_counter()
             fwd_exec = forward.lower(members[0][1], values0).compile()
             check_compile_s = time.perf_counter() - t0
