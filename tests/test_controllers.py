@@ -128,10 +128,11 @@ def test_baselines_fly_the_paper_runs_within_saturation(name):
 @pytest.mark.parametrize("name", BASELINES)
 def test_baseline_tilt_limit_is_reached_and_respected(name):
     """From 7 m away with 40 N of thrust the tilt bound, not the thrust left, limits the thrust vector: the
-    commanded tilt reaches max_tilt_rad and never exceeds it; the torques stay within eq. (9)."""
+    commanded tilt reaches max_tilt_rad and never exceeds it; the torques stay within eq. (9). The whole 20 s
+    approach of Section 5.1: the program of ``test_baselines_fly_the_paper_runs_within_saturation`` (the
+    thrust bound is a parameter), so it is compiled once for both."""
     config = cfg.load_config(ROOT / "configs/paper/rpc_sea_state_2.toml",
-                             [f"controller.approach={name}", "saturation.thrust_max_N=40.0",
-                              "simulation.duration_s=3.0"])
+                             [f"controller.approach={name}", "saturation.thrust_max_N=40.0"])
     params, settings = build(config)
     _, (states, diag) = jax.jit(lambda p: rollout(p, settings, 0, 0, record=True))(params)
     max_tilt = float(params.controllers[name].max_tilt_rad)
