@@ -18,7 +18,7 @@ def _run(params, settings, chunk, monkeypatch):
 def test_float64_chunked_shard_equals_the_whole_shard_bit_for_bit(monkeypatch):
     """Three chunks of 32 samples per device against one batch of 96: every outcome leaf bit for bit (a
     sample's result does not depend on its batch-mates, so chunking changes the speed only). Two float64
-    compiles (~40 s): marked slow (conftest.SLOW_TESTS)."""
+    compiles (~40 s): marked slow (conftest.SLOW_TESTS), run by CI's second step (-m slow)."""
     study = load_study(None, ['simulation.dtype="float64"', "simulation.duration_s=2.5"])
     params, settings = engine.group_models(study.scenarios)["w1_ss2"]
     assert settings.dtype == "float64"

@@ -92,7 +92,7 @@ def test_the_fastest_mode_and_the_step_limit_agree_with_the_linearised_loop(rpc_
     assert validity.stability_problems(load("simulation.dt_s=0.04", path=RPC)) != []
 
 
-@pytest.mark.slow
+@pytest.mark.heavy
 def test_a_step_outside_the_stability_region_is_refused_or_marked(tmp_path):
     """40 ms is refused (exit 2, one line naming the key and the largest stable step); with --allow-unstable
     it runs with a warning and the summary records the problem (never written as a valid landing)."""
@@ -167,7 +167,7 @@ def test_a_failing_measurement_is_recorded_and_the_others_are_written(tmp_path, 
 # Packaging
 
 
-@pytest.mark.slow
+@pytest.mark.heavy
 def test_the_wheel_installs_the_package_only(tmp_path):
     """``pip install .`` must not put a top-level ``cli`` package into site-packages."""
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(ROOT)],
@@ -206,7 +206,7 @@ def _entries(path: Path) -> int:
     return sum(1 for p in path.rglob("*") if p.is_file()) if path.exists() else 0
 
 
-@pytest.mark.slow
+@pytest.mark.slow  # four command subprocesses: CI's second step (-m slow)
 def test_a_cached_run_is_bit_identical_to_a_fresh_compile(tmp_path):
     study = tmp_path / "study.toml"
     study.write_text(CACHE_STUDY)

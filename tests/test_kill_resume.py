@@ -15,7 +15,7 @@ from conftest import ROOT, cli_subprocess_env, stop_at_first_chunk
 
 from landing_jax.montecarlo import engine
 
-pytestmark = pytest.mark.slow  # subprocess sweeps: in the README's full run, not the quick loop
+pytestmark = pytest.mark.slow  # subprocess runs: CI's second step (-m slow), not the default run
 
 
 # 2 scenarios x 6 chunks of 64 samples; a 1 ms step gives each chunk ~0.2 s of work on 2 cores, so a

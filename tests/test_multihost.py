@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.slow  # subprocess sweeps: in the README's full run, not the quick loop
+pytestmark = pytest.mark.slow  # subprocess runs: CI's second step (-m slow), not the default run
 
 ROOT = Path(__file__).resolve().parents[1]
 

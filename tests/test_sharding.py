@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.slow  # subprocess runs: in the README's full run, not the quick loop
+pytestmark = pytest.mark.slow  # subprocess runs: CI's second step (-m slow), not the default run
 
 ROOT = Path(__file__).resolve().parents[1]
 
