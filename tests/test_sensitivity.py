@@ -78,11 +78,9 @@ def test_no_nan_gradients_for_every_metric(model):
 
 
 def test_a_sample_that_does_not_land_is_reported_not_zeroed():
-    # 5 m above the deck: too high to land within the 1 s horizon. The settings, parameter, metric and
-    # samples of test_check_fails_loudly_when_gradient_and_fd_disagree, so both run the same compiled programs.
-    study = load_study(None, ['simulation.dtype="float64"', "simulation.duration_s=1.0", "initial.hover_height_m=5.0"])
-    result = sens.run_sensitivity(study.scenarios[0], ["k5"], sens.MetricSpec("mean_sq_radius"), 2)
-    assert result["non_finite"] == ["k5"] and not np.isfinite(result["value"])
+    study = load_study(None, ['simulation.dtype="float64"', "simulation.duration_s=0.2"])  # too short to land
+    result = sens.run_sensitivity(study.scenarios[0], ["k6"], sens.MetricSpec("mean_sq_radius"), 2)
+    assert result["non_finite"] == ["k6"] and not np.isfinite(result["value"])
 
 
 def test_parameter_names_resolve():
