@@ -58,14 +58,13 @@ def _masked(key: str) -> bool:
 
 
 @pytest.fixture
-def numpy_build(monkeypatch):
+def numpy_build():
     """``closed_loop.build`` with NumPy leaves (no device transfers: ~0.2 ms a build instead of 25 ms)."""
-    monkeypatch.setattr(closed_loop, "_arr", lambda x, dtype: np.asarray(np.asarray(x, dtype=np.float64), dtype))
 
     def inputs(config):
         import jax
 
-        params, settings = closed_loop.build(config)
+        params, settings = closed_loop.build(config, host=True)
         return [np.asarray(x) for x in jax.tree_util.tree_leaves(params)], settings
 
     return inputs

@@ -16,6 +16,7 @@ import pytest
 from landing_jax import closed_loop
 from landing_jax import config as cfg
 from landing_jax.physics.rotations import Vec3
+from landing_jax.physics.vessel import VesselState
 from landing_jax.quiescence import deck_energy_index, energy_index
 
 N_SAMPLES = 32
@@ -33,7 +34,7 @@ def runs():
                                     'simulation.dtype="float32"'])
     params, settings = closed_loop.build(config)
     assert settings.quiescence
-    original = closed_loop.nominal_acceleration
+    original = closed_loop.environment.nominal_acceleration
     box = {}
 
     def changed_sea(t, state, vp, phase):  # the wave forcing, SEA_FACTOR times larger from box["t0"] on
@@ -54,7 +55,7 @@ def runs():
         return out
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(closed_loop, "nominal_acceleration", changed_sea)
+    mp.setattr(closed_loop.environment, "nominal_acceleration", changed_sea)  # the environment stage's sea
     try:
         fn = jax.jit(jax.vmap(one, in_axes=(None, 0)))
         indices = jnp.arange(N_SAMPLES, dtype=jnp.int32)
@@ -72,7 +73,7 @@ def test_energy_index_formula():
     assert float(energy_index(0.1, 0.01, 0.02, 0.004, 0.008, 0.5, 0.05, 0.04)) == pytest.approx(
         0.04 + 0.0005 / 0.0025 + 0.00008 / 0.0016)
     # a level deck moving up at 0.25 m/s with a 45 deg yaw: only the heave term, (0.25/0.5)^2
-    state = closed_loop.VesselState(jnp.zeros(3), jnp.array([0.0, 0.0, math.pi / 4]), jnp.array([0.0, 0.0, 0.25]),
+    state = VesselState(jnp.zeros(3), jnp.array([0.0, 0.0, math.pi / 4]), jnp.array([0.0, 0.0, 0.25]),
                                     jnp.zeros(3))
     mission = types.SimpleNamespace(heave_rate_scale=jnp.asarray(0.5), angle_scale=jnp.asarray(0.06),
                                     rate_scale=jnp.asarray(0.04))
@@ -134,7 +135,7 @@ def test_angle_and_rate_terms_are_the_energy_of_one_oscillation():
 def test_energy_index_reads_the_helideck_heave_rate():
     """With the deck 6 m aft (r_d = [-6, 0, 0]) on a level vessel pitching at q = 0.02 rad/s and heaving at
     w = 0.1 m/s, the deck's vertical velocity is w + (Omega x r_d)_z = w - q x_d = 0.1 + 0.12 m/s."""
-    state = closed_loop.VesselState(jnp.zeros(3), jnp.zeros(3), jnp.array([0.0, 0.0, 0.1]),
+    state = VesselState(jnp.zeros(3), jnp.zeros(3), jnp.array([0.0, 0.0, 0.1]),
                                     jnp.array([0.0, 0.02, 0.0]))
     mission = types.SimpleNamespace(heave_rate_scale=jnp.asarray(0.5), angle_scale=jnp.asarray(0.06),
                                     rate_scale=jnp.asarray(0.04))

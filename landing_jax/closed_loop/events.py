@@ -1,0 +1,101 @@
+"""The step's events after contact: divergence and the mission's descent triggers.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from landing_jax.closed_loop.contact import Contact
+from landing_jax.closed_loop.state import (
+    DIVERGED,
+    DIVERGENCE_DEPTH_M,
+    DIVERGENCE_TILT_RAD,
+    LANDED,
+    LoopState,
+    MissionParams,
+    Params,
+    Settings,
+    StepCarry,
+)
+from landing_jax.closed_loop.xla import materialize, runtime_false
+from landing_jax.control.common import safe_norm
+from landing_jax.physics.rotations import Vec3, where3
+from landing_jax.physics.vessel import (
+    VesselState,
+)
+from landing_jax.quiescence import deck_energy_index
+
+
+def _is_diverged(y: LoopState) -> Array:
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(y)]))
+    tilt = jnp.maximum(jnp.abs(y.quad.euler[0]), jnp.abs(y.quad.euler[1]))
+    depth = y.quad.position[2] - y.vessel.position[2]
+    return ~finite | (tilt > DIVERGENCE_TILT_RAD) | (depth < -DIVERGENCE_DEPTH_M)
+
+def quiescence_ready(mission: MissionParams, vessel: VesselState, dwell: Array, quiet: Array, advance: Array,
+                     t1: Array, dt: Array, deck_offset: tuple[float, float, float] | None = None
+                     ) -> tuple[Array, Array, Array]:
+    """The "quiescence" trigger after a step ending at ``t1``: ``(ready, quiet, quiesced)``.
+
+    ``quiet`` (s) counts how long the deck energy index of ``vessel`` (the state at ``t1``, nothing
+    later; heave at the helideck ``deck_offset``, ``Settings.deck``) has stayed below
+    ``mission.quiescence_threshold``; ``quiesced``: the hover error has dwelled (``dwell``) AND the deck
+    has been quiet for ``mission.quiescence_time`` AND is below the threshold now; ``ready``: quiesced or
+    the timeout ``mission.trigger_timeout`` reached.
+    """
+    below = deck_energy_index(vessel, mission, deck_offset) < mission.quiescence_threshold
+    quiet = jnp.where(below & advance, quiet + dt, jnp.where(advance, 0.0, quiet))
+    quiesced = ((dwell >= mission.dwell_time - 0.5 * dt) & (quiet >= mission.quiescence_time - 0.5 * dt) & below)
+    return quiesced | (t1 >= mission.trigger_timeout - 0.5 * dt), quiet, quiesced
+
+
+def freeze(params: Params, carry: StepCarry, t: Array, dt: Array, active: Array, y_next: LoopState,
+           contact: Contact, approach_only: bool = False) -> tuple[StepCarry, Array]:
+    """Divergence (a non-finite state, a tilt beyond ``DIVERGENCE_TILT_RAD`` or a depth below the deck beyond
+    ``DIVERGENCE_DEPTH_M``), then the carry after the step: an active sample that neither landed nor diverged
+    advances to ``y_next``; a landed or diverged one is frozen. Returns ``(carry, advance)``."""
+    crossed, frac = contact.crossed, contact.frac
+    diverged = active & ~crossed & _is_diverged(y_next)
+    advance = active & ~diverged
+    # computed once per step, not once per state leaf (see materialize)
+    if approach_only:  # crossed and frac are constants
+        diverged, advance, active = materialize((diverged, advance, active), runtime_false(params))
+    else:
+        crossed, frac, diverged, advance, active = materialize((crossed, frac, diverged, advance, active),
+                                                               runtime_false(params))
+    y_new = jax.tree_util.tree_map(lambda n, o: jnp.where(advance, n, o), y_next, carry.y)
+    status = jnp.where(crossed, LANDED, jnp.where(diverged, DIVERGED, carry.status)).astype(jnp.int32)
+    end_time = jnp.where(active, jnp.where(crossed, contact.now.time, t + dt), carry.end_time)
+    return carry._replace(y=y_new, status=status, touchdown=contact.touchdown, end_time=end_time), advance
+
+
+def descent_trigger(params: Params, settings: Settings, carry: StepCarry, t: Array, dt: Array, advance: Array,
+                    y_next: LoopState, pos1: Vec3) -> StepCarry:
+    """The mission's switch from the approach to the descent phase after the step ending at ``t + dt``: at
+    ``mission.trigger_time``, after the hover error ``|pos1 - xi_d|`` (m) has dwelled inside its tolerance, or when
+    the deck is also quiet ("quiescence"), or at the timeout (``MissionParams``)."""
+    mission, phase = params.mission, carry.phase
+    t1 = t + dt
+    inside = safe_norm(pos1 - params.rpc.position_setpoint) < mission.dwell_tolerance
+    dwell = jnp.where(inside & advance, carry.dwell + dt, jnp.where(advance, 0.0, carry.dwell))
+    dwelled = (dwell >= mission.dwell_time - 0.5 * dt) | (t1 >= mission.trigger_timeout - 0.5 * dt)
+    by_time = t1 >= mission.trigger_time - 0.5 * dt
+    ready = jnp.where(mission.use_dwell > 0.5, dwelled, by_time)
+    if settings.quiescence:
+        ready, quiet, quiesced = quiescence_ready(mission, y_next.vessel, dwell, carry.quiet, advance, t1, dt,
+                                                  settings.deck)
+        carry = carry._replace(quiet=quiet)
+    switch = advance & (phase == 0) & ready
+    if settings.quiescence:
+        timed_out = switch & ~quiesced
+    else:
+        timed_out = switch & (mission.use_dwell > 0.5) & (dwell < mission.dwell_time - 0.5 * dt)
+    return carry._replace(
+        phase=jnp.where(switch, 1, phase).astype(jnp.int32),
+        descent_time=jnp.where(switch, t1, carry.descent_time),
+        descent_rel_position=where3(switch, pos1, carry.descent_rel_position),
+        descent_by_timeout=carry.descent_by_timeout | timed_out,
+        dwell=dwell,
+    )

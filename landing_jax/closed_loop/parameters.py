@@ -1,0 +1,159 @@
+"""From a validated configuration to the loop's array parameters and static settings (``build``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from landing_jax import config as cfg
+from landing_jax import validity
+from landing_jax.closed_loop.state import (
+    Dispersion,
+    InitialConditions,
+    InitialEstimates,
+    MissionParams,
+    Params,
+    Settings,
+)
+from landing_jax.control import registry
+from landing_jax.control.common import SaturationBounds
+from landing_jax.control.rac import RACGains
+from landing_jax.control.rpc import RPCGains
+from landing_jax.physics import seas, wind
+from landing_jax.physics.quadrotor import QuadParams
+from landing_jax.physics.rao import default_rao, load_rao
+from landing_jax.physics.vessel import (
+    VesselParams,
+    sea_state_motion,
+    wave_acceleration_amplitude,
+)
+
+
+def _arr(x: Any, dtype) -> Array:
+    return jnp.asarray(np.asarray(x, dtype=np.float64), dtype=dtype)
+
+def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
+    """Turn a validated configuration into array parameters and static settings.
+
+    ``host``: NumPy leaves of the run's dtype instead of device arrays (no transfers; for comparing the engine's
+    inputs of two configurations, ``montecarlo.envelope``), bit for bit the values a run gets.
+    """
+    dtype_name = config["simulation"]["dtype"]
+    if dtype_name == "float64" and not jax.config.jax_enable_x64:
+        jax.config.update("jax_enable_x64", True)
+    dtype = jnp.dtype(dtype_name)
+    a = (lambda x: np.asarray(np.asarray(x, dtype=np.float64), dtype)) if host else (lambda x: _arr(x, dtype))  # noqa: E731
+    sim, opt, quad, ves, wnd = (config[k] for k in ("simulation", "options", "quadrotor", "vessel", "wind"))
+    # Table 2's sinusoids (under "spectrum" they are unused: the components replace them)
+    amplitude, frequency, _ = sea_state_motion(ves["sea_state"] if ves["sea_state"] >= 1 else 1)
+    zeta = wave_acceleration_amplitude(amplitude, frequency, opt["wave_amplitude"])
+    ini, est = config["initial"], config["controller"]["estimates"]
+    mis, dis = config["mission"], config["dispersion"]
+    rpc_cfg, rac_cfg = config["controller"]["rpc"], config["controller"]["rac"]
+    params = Params(
+        quad=QuadParams(a(quad["mass_kg"]), a(quad["inertia_kg_m2"]), a(quad["drag_N_s_per_m"]),
+                        a(quad["rot_drag_N_m_s_per_rad"]), a(quad["gravity_m_per_s2"])),
+        vessel=VesselParams(a(ves["inertia"]), a(ves["damping"]), a(ves["thrust"]), a(zeta), a(frequency),
+                            a(ves["disturbance_amplitude"]), a(ves["disturbance_frequency_radps"]),
+                            a(ves["rotational_disturbance"])),
+        wind=wind.WindParams(a([wnd["sigma"]] * 6), a(wnd["length_scale_m"]), a(wnd["airspeed_mps"]),
+                             a(wnd["noise_intensity"]), a(wnd["steady"]), a(wnd["gust_amplitude"]),
+                             a(wnd["gust_frequency_radps"])),
+        rpc=RPCGains(**{f: a(rpc_cfg[k]) for f, k in zip(RPCGains._fields, _rpc_keys())}),
+        rac=RACGains(**{f: a(rac_cfg[f]) for f in RACGains._fields}),
+        bounds=SaturationBounds(a(config["saturation"]["thrust_min_N"]), a(config["saturation"]["thrust_max_N"]),
+                                a(config["saturation"]["torque_max_N_m"])),
+        estimates=InitialEstimates(a(est["drag_N_s_per_m"]), a(est["mass_kg"]), a(est["rot_drag_N_m_s_per_rad"]),
+                                   a(est["inertia_kg_m2"]), a(est["force_bound"]), a(est["torque_bound"])),
+        initial=InitialConditions(
+            a(ini["quad_position_m"]), a(ini["quad_velocity_body_mps"]), a(ini["quad_euler_rad"]),
+            a(ini["quad_omega_body_radps"]), a(ini["vessel_position_m"]), a(ini["vessel_euler_rad"]),
+            a(ini["vessel_velocity_body_mps"]), a(ini["vessel_omega_body_radps"]), a(ini["hover_height_m"]),
+            a(1.0 if ini["start"] == "hover" else 0.0), a(1.0 if ini["vessel_steady_speed"] else 0.0)),
+        adapt_disturbance=a(1.0 if opt["disturbance_adaptation"] else 0.0),
+        z_touchdown=a(config["touchdown"]["z_touchdown_m"]),
+        mission=MissionParams(
+            start_descent=a(1.0 if sim["mode"] == "rac" else 0.0),
+            trigger_time=a(np.inf if sim["mode"] == "rpc" else mis["descent_trigger_time_s"]),
+            use_dwell=a(1.0 if mis["descent_trigger"] == "dwell" and sim["mode"] == "mission" else 0.0),
+            dwell_tolerance=a(mis["dwell_tolerance_m"]), dwell_time=a(mis["dwell_time_s"]),
+            trigger_timeout=a(np.inf if sim["mode"] == "rpc" else mis["dwell_timeout_s"]),
+            time_limit=a(sim["duration_s"]),
+            quiescence_threshold=a(mis["quiescence_threshold"]), quiescence_time=a(mis["quiescence_time_s"]),
+            heave_rate_scale=a(mis["quiescence_heave_rate_mps"]), angle_scale=a(mis["quiescence_angle_rad"]),
+            rate_scale=a(mis["quiescence_rate_radps"]),
+        ),
+        dispersion=Dispersion(a(dis["mass_fraction"]), a(dis["inertia_fraction"]), a(dis["drag_fraction"]),
+                              a(dis["rot_drag_fraction"])),
+        controllers=_controller_gains_of(config, a),
+        sea=sea_parameters(config, dtype) if ves["sea_model"] == "spectrum" else None,
+    )
+    n_steps = validity.n_steps(config)
+    settings = Settings(
+        mode=sim["mode"], dt=float(sim["dt_s"]), n_steps=n_steps, turbulence_coupling=opt["turbulence_coupling"],
+        zero_mean_rates=bool(opt["zero_mean_rates"]), centre_wave_displacement=bool(opt["centre_wave_displacement"]),
+        record_every=int(sim["record_every"]), dtype=dtype_name,
+        approach=config["controller"]["approach"], descent=config["controller"]["descent"],
+        sea_model=ves["sea_model"],
+        wave_components=int(ves["wave_components"]) if ves["sea_model"] == "spectrum" else 0,
+        deck_offset=tuple(float(c) for c in ves["deck_offset_m"]),
+        quiescence=sim["mode"] == "mission" and mis["descent_trigger"] == "quiescence",
+    )
+    return params, settings
+
+PAPER_CONTROLLERS = ("rpc", "rac")  # their gains are ``Params.rpc`` and ``Params.rac``
+
+def _controller_gains_of(config: cfg.Config, a) -> dict:
+    """``Params.controllers``: the gains of the selected non-paper controllers from their tables."""
+    out = {}
+    for name in (config["controller"]["approach"], config["controller"]["descent"]):
+        if name not in PAPER_CONTROLLERS and name not in out:
+            table = config["controller"].get(name)
+            if not isinstance(table, dict):
+                raise cfg.ConfigError(f"controller '{name}' has no gain table [controller.{name}]")
+            out[name] = registry.gains_from_table(registry.get(name), table, a)
+    return out
+
+def controller_gains(params: Params, name: str) -> Any:
+    """The gains of controller ``name`` in ``params`` (``params.rpc``/``params.rac`` for the paper's)."""
+    if name == "rpc":
+        return params.rpc
+    if name == "rac":
+        return params.rac
+    return params.controllers[name]
+
+def rao_table(config: cfg.Config):
+    """The RAO table of a config: ``vessel.rao_file`` or the default vessel's."""
+    path = config["vessel"]["rao_file"]
+    return load_rao(path) if path else default_rao()
+
+def sea_description(config: cfg.Config) -> dict[str, Any]:
+    """The sea model actually used (``summary.json``): model, sea state, Hs, Tp, gamma, heading, ..."""
+    ves = config["vessel"]
+    out: dict[str, Any] = {"sea_model": ves["sea_model"], "sea_state": ves["sea_state"],
+                           "deck_offset_m": list(ves["deck_offset_m"])}
+    if ves["sea_model"] == "spectrum":
+        hs, tp = seas.sea_state_parameters(ves["sea_state"], ves["significant_wave_height_m"], ves["peak_period_s"])
+        out.update(significant_wave_height_m=hs, peak_period_s=tp, jonswap_gamma=ves["jonswap_gamma"],
+                   wave_heading_deg=ves["wave_heading_deg"], spreading_s=ves["spreading_s"],
+                   wave_components=ves["wave_components"], forward_speed_mps=ves["forward_speed_mps"],
+                   rao=rao_table(config).name, rao_file=ves["rao_file"],
+                   table_source="Lee, Bales & Voelker (1981), DTNSRDC/SPD-0919-01 (STANAG 4194), "
+                                "open-ocean North Atlantic" if ves["significant_wave_height_m"] <= 0
+                   or ves["peak_period_s"] <= 0 else "explicit")
+    return out
+
+def sea_parameters(config: cfg.Config, dtype) -> seas.SeaParams:
+    """``SeaParams`` of a config's spectral sea (sea-state table unless Hs / Tp are given)."""
+    ves = config["vessel"]
+    hs, tp = seas.sea_state_parameters(ves["sea_state"], ves["significant_wave_height_m"], ves["peak_period_s"])
+    return seas.sea_params(hs, tp, ves["jonswap_gamma"], ves["wave_heading_deg"], ves["spreading_s"],
+                           int(ves["wave_components"]), ves["forward_speed_mps"], rao_table(config), dtype)
+
+def _rpc_keys() -> tuple[str, ...]:
+    return ("position_setpoint_m", "yaw_setpoint_rad", "max_tilt_rad") + RPCGains._fields[3:]

@@ -1,0 +1,251 @@
+"""Rollouts: fixed-step RK4 under ``lax.scan``, with the step's contact and events.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from landing_jax import rng
+from landing_jax.closed_loop.contact import relative_state, touchdown
+from landing_jax.closed_loop.events import descent_trigger, freeze
+from landing_jax.closed_loop.pipeline import initial_state, vector_field
+from landing_jax.closed_loop.sampling import disperse, draw_wave_phase, sample_keys, step_noise, with_lines
+from landing_jax.closed_loop.state import (
+    RUNNING,
+    LoopState,
+    Outcome,
+    Params,
+    SampleContext,
+    Settings,
+    StepCarry,
+    Touchdown,
+    loop_arrays,
+)
+from landing_jax.integrate import rk4_step
+from landing_jax.physics import seas
+from landing_jax.physics.rotations import (
+    Vec3,
+    vec3,
+    where3,
+)
+
+
+def sample_start(params: Params, settings: Settings, seed: Array, index: Array) -> tuple[SampleContext, StepCarry]:
+    """The context and initial scan carry of sample ``index`` of master seed ``seed``."""
+    dtype = params.quad.mass.dtype
+    wave_key, noise_key, dispersion_key = sample_keys(seed, index)
+    quad = disperse(params.quad, params.dispersion, dispersion_key)
+    comp = wave_ctx = None
+    if settings.sea_model == "spectrum":
+        params = with_lines(params, settings, seed)
+        comp = seas.components_of(params.lines, seas.draw_phases(jax.random.fold_in(wave_key, 1),
+                                                                 settings.wave_components, dtype))
+        wave_ctx = seas.phasor(comp.phase)
+    ctx = SampleContext(quad._replace(inertia=vec3(quad.inertia), drag=vec3(quad.drag),
+                                      rot_drag=vec3(quad.rot_drag)), rng.split_key(noise_key), wave_ctx)
+    params = ctx.params(params)
+    wave_phase = draw_wave_phase(wave_key, dtype)
+    y0 = initial_state(params, settings, wave_phase, comp)
+    mission = params.mission
+    if settings.mode == "mission":
+        phase0 = (mission.start_descent > 0.5).astype(jnp.int32)
+    else:
+        phase0 = jnp.asarray(1 if settings.mode == "rac" else 0, jnp.int32)
+    nan = jnp.full((), jnp.nan, dtype)
+    nan3 = Vec3(nan, nan, nan)
+    rel0, _, _ = relative_state(y0, settings.deck)
+    td0 = Touchdown(nan, nan3, nan3, nan3, nan3)
+    zero = jnp.zeros((), dtype)
+    carry0 = StepCarry(
+        y=y0, phase=phase0, status=jnp.asarray(RUNNING, jnp.int32), touchdown=td0,
+        descent_time=jnp.where(phase0 == 1, zero, nan), descent_rel_position=where3(phase0 == 1, rel0, nan3),
+        descent_by_timeout=jnp.asarray(False), dwell=zero, quiet=zero, end_time=zero, wave_phase=vec3(wave_phase),
+    )
+    return ctx, carry0
+
+def step_is_active(params: Params, settings: Settings, carry: StepCarry, i: Array) -> Array:
+    """() bool: step ``i`` advances the sample (still running and before its time limit)."""
+    dtype = params.quad.mass.dtype
+    dt = jnp.asarray(settings.dt, dtype)
+    t = i.astype(dtype) * dt
+    return (carry.status == RUNNING) & (t + 0.5 * dt < params.mission.time_limit)
+
+def integrate_step(params: Params, settings: Settings, ctx: SampleContext, carry: StepCarry, i: Array,
+                   law: str | None = None, record: bool = False) -> tuple[LoopState, Any]:
+    """One RK4 step of the closed loop from ``carry.y`` at ``t = i dt``: ``(y_next, diagnostics or None)``.
+
+    Under the spectral sea ``params`` must hold its lines (``with_lines``).
+
+    ``law`` as in ``vector_field``: under "rpc" ("rac") a phase-0 (phase-1) sample takes the step that
+    "mission", which evaluates both controllers, gives it (the same arithmetic; another compiled program
+    can round differently, by float32 round-off).
+    """
+    params = ctx.params(params)
+    dtype = params.quad.mass.dtype
+    dt = jnp.asarray(settings.dt, dtype)
+    t = i.astype(dtype) * dt
+    noise_scale = jnp.sqrt(params.wind.noise_intensity / dt)  # MODEL_NOTES 9
+    noise = tuple(noise_scale * n.astype(dtype) for n in step_noise(ctx.noise_key, i, settings.noise_substeps))
+    law = law or settings.mode
+    # A single law leaves the idle controller's state out of the RK4 step: it is held exactly as the
+    # zero slope of "mission" holds it (y + 0 = y), and costs nothing.
+    idle = {"rpc": "descent", "rac": "approach"}.get(law)
+    y = carry.y if idle is None else carry.y._replace(**{idle: None})
+    wave = carry.wave_phase if ctx.waves is None else seas.step_forcing(params.lines, ctx.waves, t, dt)
+    y_next, diag = rk4_step(vector_field(settings, law), t, y, dt, (params, noise, wave, carry.phase),
+                            aux=record)
+    if idle is not None:
+        y_next = y_next._replace(**{idle: getattr(carry.y, idle)})
+    return y_next, diag
+
+def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, y_next: LoopState,
+                diag: Any, record: bool = False, approach_only: bool = False) -> tuple[StepCarry, Any]:
+    """The after-step stages of step ``i``: contact (touchdown), then the events (divergence, freezing and the
+    mission's phase switch); ``(carry, out)``.
+
+    A sample that is not active at step ``i`` (``step_is_active``) comes out unchanged.
+    ``approach_only``: the caller knows every active sample is in phase 0, so none can touch down
+    (only phase 1 lands); the touchdown test and its interpolation are left out, which changes nothing.
+    """
+    dtype = params.quad.mass.dtype
+    dt = jnp.asarray(settings.dt, dtype)
+    t = i.astype(dtype) * dt
+    y = carry.y
+    active = step_is_active(params, settings, carry, i)
+    pos1, vel1, eul1 = relative_state(y_next, settings.deck)
+    contact = touchdown(params, settings, carry, t, dt, active, y_next, (pos1, vel1, eul1), diag, record,
+                        approach_only)
+    carry, advance = freeze(params, carry, t, dt, active, y_next, contact, approach_only)
+    if settings.mode == "mission":
+        carry = descent_trigger(params, settings, carry, t, dt, advance, y_next, pos1)
+    out = loop_arrays((y, diag)) if record else None
+    return carry, out
+
+
+def make_stepper(params: Params, settings: Settings, seed: Array, index: Array, record: bool = False):
+    """The initial scan carry of one sample and its step function ``step(carry, i) -> (carry, out)``.
+
+    ``rollout`` scans ``step`` over ``i = 0 .. n_steps - 1``; tests call it step by step. A sample stops
+    advancing once it has landed, diverged or reached ``params.mission.time_limit``.
+    """
+    params = with_lines(params, settings, seed)
+    ctx, carry0 = sample_start(params, settings, seed, index)
+
+    def step(carry: StepCarry, i):
+        y_next, diag = integrate_step(params, settings, ctx, carry, i, record=record)
+        return finish_step(params, settings, carry, i, y_next, diag, record)
+
+    return carry0, step
+
+def outcome_of(carry: StepCarry) -> Outcome:
+    """The ``Outcome`` held in a scan carry, with (3,) arrays."""
+    return loop_arrays(Outcome(carry.y, carry.status, carry.phase, carry.touchdown, carry.descent_time,
+                               carry.descent_rel_position, carry.descent_by_timeout, carry.wave_phase,
+                               carry.end_time))
+
+def rollout(params: Params, settings: Settings, seed: Array, index: Array, record: bool = False):
+    """Simulate one sample; returns ``Outcome`` and, with ``record``, per-step ``(LoopState, Diagnostics)``.
+
+    Args:
+        seed: () master seed.   index: () the sample's global index.
+        record: keep the time history (every ``settings.record_every``-th step).
+    """
+    carry0, step = make_stepper(params, settings, seed, index, record)
+    carry, history = jax.lax.scan(step, carry0, jnp.arange(settings.n_steps, dtype=jnp.int32))
+    if record and settings.record_every > 1:
+        history = jax.tree_util.tree_map(lambda x: x[:: settings.record_every], history)
+    return outcome_of(carry), history
+
+def rollout_outcome(params: Params, settings: Settings, seed: Array, index: Array, block: int = 100) -> Outcome:
+    """Like ``rollout`` without history, but stops once the sample is done: ``rollout_batch`` of one sample.
+
+    Steps run in blocks of ``block``; the loop ends when the sample has landed, diverged or reached its
+    time limit (under ``vmap``: when every sample of the batch is, finished samples frozen). Not
+    reverse-differentiable: use ``rollout``.
+    """
+    out = rollout_batch(params, settings, seed, jnp.reshape(index, (1,)), block)
+    return jax.tree_util.tree_map(lambda x: x[0], out)
+
+def rollout_batch(params: Params, settings: Settings, seed: Array, indices: Array, block: int = 100) -> Outcome:
+    """``vmap(rollout_outcome)`` over ``indices`` (B,), with the controllers chosen for the whole batch.
+
+    Each step integrates the batch with a law only if some active sample needs it (``lax.cond``): RPC
+    alone while every running sample is approaching, RAC alone once all descend, both (each over the
+    whole batch, then selected per sample by its phase) only while phases are mixed, and nothing once
+    every sample is done. A sample's step is always its own law's code, whatever its batch-mates, so
+    its result does not depend on them, bit for bit (tests); it agrees with ``rollout``'s (both laws
+    evaluated, selected per sample, another program) to float32 rounding.
+    """
+    params = with_lines(params, settings, seed)  # the spectral sea's lines: once per batch, not per sample
+    ctx, carry0 = jax.vmap(lambda i: sample_start(params, settings, seed, i))(indices)
+    n_blocks = -(-settings.n_steps // block)
+    per_sample = functools.partial(jax.vmap, in_axes=(0, None, 0))
+
+    def integrate(law):
+        def run(carry, i):
+            return per_sample(lambda s, i, c: integrate_step(params, settings, c, s, i, law)[0])(carry, i, ctx)
+        return run
+
+    def finish(approach_only):
+        def run(carry, i, y_next):
+            return per_sample(lambda s, i, y: finish_step(params, settings, s, i, y, None,
+                                                          approach_only=approach_only)[0])(carry, i, y_next)
+        return run
+
+    def hold(carry, i):
+        return carry.y
+
+    def advance(carry, i, active):
+        if settings.mode != "mission":
+            return finish(settings.mode == "rpc")(carry, i, integrate(settings.mode)(carry, i))
+        need_rpc, need_rac = jnp.any(active & (carry.phase == 0)), jnp.any(active & (carry.phase == 1))
+        y_rpc = jax.lax.cond(need_rpc, integrate("rpc"), hold, carry, i)
+        y_rac = jax.lax.cond(need_rac, integrate("rac"), hold, carry, i)
+        y_next = jax.vmap(lambda d, r, p: jax.tree_util.tree_map(lambda u, v: jnp.where(d, u, v), r, p))(
+            carry.phase == 1, y_rac, y_rpc)
+        return jax.lax.cond(need_rac, finish(False), finish(True), carry, i, y_next)
+
+    def step(carry, i):
+        active = jax.vmap(lambda s: step_is_active(params, settings, s, i))(carry)
+        return jax.lax.cond(jnp.any(active), advance, lambda carry, i, active: carry, carry, i, active), None
+
+    def running(state):
+        b, carry = state
+        first = (b * block).astype(jnp.int32)
+        active = jax.vmap(lambda s: step_is_active(params, settings, s, first))(carry)
+        return (b < n_blocks) & jnp.any(active)
+
+    def body(state):
+        b, carry = state
+        carry, _ = jax.lax.scan(step, carry, b * block + jnp.arange(block, dtype=jnp.int32))
+        return b + 1, carry
+
+    _, carry = jax.lax.while_loop(running, body, (jnp.asarray(0, jnp.int32), carry0))
+    return jax.vmap(outcome_of)(carry)
+
+def rollout_checkpointed(params: Params, settings: Settings, seed: Array, index: Array, block: int = 50) -> Outcome:
+    """``rollout`` for reverse-mode gradients with bounded memory (no history).
+
+    Steps are grouped in blocks of ``block``; each block is a ``jax.checkpoint``-ed scan of
+    ``jax.checkpoint``-ed steps, so the backward pass stores one carry per block plus, transiently,
+    one per step of the block being recomputed: memory ~ ``(n_steps / block + block)`` carries per
+    sample instead of ``n_steps`` times every intermediate. Steps past ``params.mission.time_limit``
+    (padding to a whole number of blocks) leave the state unchanged.
+    """
+    carry0, step = make_stepper(params, settings, seed, index)
+    n_blocks = -(-settings.n_steps // block)
+    inner = jax.checkpoint(lambda c, i: (step(c, i)[0], None))
+
+    @jax.checkpoint
+    def run_block(carry, b):
+        steps = b * block + jnp.arange(block, dtype=jnp.int32)
+        carry, _ = jax.lax.scan(inner, carry, steps)
+        return carry, None
+
+    carry, _ = jax.lax.scan(run_block, carry0, jnp.arange(n_blocks, dtype=jnp.int32))
+    return outcome_of(carry)

@@ -1,0 +1,252 @@
+"""The closed loop's types: static settings, parameters, the integrated state, the scan carry and results.
+
+Every stage of the loop (``landing_jax/closed_loop/``) reads these; nothing here computes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from landing_jax.control.common import SaturationBounds
+from landing_jax.control.rac import RACGains
+from landing_jax.control.rpc import RPCGains
+from landing_jax.physics import seas, wind
+from landing_jax.physics.quadrotor import QuadParams, QuadState
+from landing_jax.physics.rotations import (
+    as_arrays,
+    vectors,
+)
+from landing_jax.physics.vessel import (
+    VesselParams,
+    VesselState,
+)
+
+RUNNING, LANDED, DIVERGED = 0, 1, 2
+
+STATUS_NAMES = {RUNNING: "no_touchdown", LANDED: "landed", DIVERGED: "diverged"}
+
+DIVERGENCE_TILT_RAD = 1.5  # |roll| or |pitch| beyond this (near the R_r singularity at pi/2) is divergence
+
+DIVERGENCE_DEPTH_M = 5.0  # relative altitude below -this is divergence
+
+RANDOM_DTYPE = jnp.float32  # random numbers are drawn in this dtype whatever the run's dtype
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Static settings: they change shapes or code paths, so they are compile-time constants."""
+
+    mode: str  # "rpc", "rac" or "mission"
+    dt: float  # s
+    n_steps: int
+    turbulence_coupling: str
+    zero_mean_rates: bool
+    centre_wave_displacement: bool
+    record_every: int
+    dtype: str
+    # White noise of step i is the mean of this many draws on a grid dt / noise_substeps (the same
+    # Brownian path at every step that divides it): 1 in production, > 1 for step-size studies.
+    noise_substeps: int = 1
+    # The registered controllers of the two phases (``controller.approach``, ``controller.descent``).
+    approach: str = "rpc"
+    descent: str = "rac"
+    # "table2" (eq. (5), Table 2) or "spectrum" (physics/seas.py); components K of the spectral sea.
+    sea_model: str = "table2"
+    wave_components: int = 0
+    # Helideck position r_d in the vessel body frame, m (docs/model/deck.md); (0, 0, 0) keeps the reference point's
+    # code path exactly (bit for bit).
+    deck_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def deck(self) -> tuple[float, float, float] | None:
+        """The deck offset, or None at the reference point."""
+        return None if all(c == 0.0 for c in self.deck_offset) else tuple(float(c) for c in self.deck_offset)
+    # mission.descent_trigger = "quiescence" in mode "mission": the deck energy index is computed each step
+    # (a static flag, so the time and dwell triggers' programs are those without it, bit for bit).
+    quiescence: bool = False
+
+class InitialConditions(NamedTuple):
+    """Initial conditions (Section 5.1 for "explicit"); (3,) vectors and () flags/heights.
+
+    hover: () 1.0 starts in a level hover ``hover_height`` above the deck (MODEL_NOTES 21), 0.0 uses
+    the explicit quadrotor state. vessel_steady_speed: () 1.0 starts a hover start's vessel at its
+    steady surge and sway ``T_x/d_11``, ``T_y/d_22``.
+    """
+
+    quad_position: Array
+    quad_velocity: Array
+    quad_euler: Array
+    quad_omega: Array
+    vessel_position: Array
+    vessel_euler: Array
+    vessel_velocity: Array
+    vessel_omega: Array
+    hover_height: Array
+    hover: Array
+    vessel_steady_speed: Array
+
+class MissionParams(NamedTuple):
+    """Phase logic and time limit (all () arrays, s or m).
+
+    start_descent: 1.0 starts in the descent phase (RAC from t = 0).
+    use_dwell: 0.0 descends at ``trigger_time``; 1.0 when ``|xi - xi_d| < dwell_tolerance`` has held for
+    ``dwell_time``, or at ``trigger_timeout`` anyway.
+    time_limit: the sample stops (``no_touchdown``) at this time.
+    """
+
+    start_descent: Array
+    trigger_time: Array
+    use_dwell: Array
+    dwell_tolerance: Array
+    dwell_time: Array
+    trigger_timeout: Array
+    time_limit: Array
+    quiescence_threshold: Array  # () dimensionless: the deck energy index must stay below this ...
+    quiescence_time: Array  # () s ... for this long ("quiescence" trigger, ``quiescence.deck_energy_index``)
+    heave_rate_scale: Array  # () m/s: scales of the index's heave-velocity,
+    angle_scale: Array  # () rad: roll/pitch angle
+    rate_scale: Array  # () rad/s: and roll/pitch body-rate terms
+
+class Dispersion(NamedTuple):
+    """Half-widths of the uniform dispersion of the true plant around its nominal values, () each."""
+
+    mass: Array
+    inertia: Array
+    drag: Array
+    rot_drag: Array
+
+class InitialEstimates(NamedTuple):
+    """Controllers' initial estimates (Section 5.1)."""
+
+    drag: Array  # (3,) N s/m
+    mass: Array  # () kg
+    rot_drag: Array  # (3,) N m s/rad
+    inertia: Array  # (3,) kg m^2
+    force_bound: Array  # () N
+    torque_bound: Array  # () N m
+
+class Params(NamedTuple):
+    """Every numeric parameter of a run as array leaves (gradients flow through all of them)."""
+
+    quad: QuadParams
+    vessel: VesselParams
+    wind: wind.WindParams
+    rpc: RPCGains
+    rac: RACGains
+    bounds: SaturationBounds
+    estimates: InitialEstimates
+    initial: InitialConditions
+    adapt_disturbance: Array  # () 1.0 full method, 0.0 WDAE
+    z_touchdown: Array  # () m
+    mission: MissionParams
+    dispersion: Dispersion
+    # Gains of the selected controllers other than the paper's (whose gains are ``rpc`` and ``rac``):
+    # ``{name: gains NamedTuple}``; empty for the paper's method. See ``controller_gains``.
+    controllers: dict
+    sea: seas.SeaParams | None = None  # the spectral sea (``Settings.sea_model = "spectrum"``), else None
+    lines: seas.Lines | None = None  # its spectral lines, drawn from the master seed (``with_lines``)
+
+class LoopState(NamedTuple):
+    """The augmented closed-loop state integrated by RK4.
+
+    Inside the loop every vector is a ``Vec3`` of () scalars and the wind filters are tuples (see
+    ``physics/vec3.py``: one contiguous array per component under ``vmap``); results (``Outcome.final``,
+    recorded histories) hold (3,) arrays (``loop_arrays``).
+    """
+
+    quad: QuadState
+    vessel: VesselState
+    wind: wind.WindState
+    approach: Any  # the approach controller's state (``RPCState`` for the paper's method)
+    descent: Any  # the descent controller's state (``RACState`` for the paper's method)
+
+class Diagnostics(NamedTuple):
+    """Quantities reported at each step (inertial frame unless stated; SI units; (3,) arrays in results)."""
+
+    rel_position: Array  # (3,) m
+    rel_velocity: Array  # (3,) m/s
+    rel_euler: Array  # (3,) rad
+    desired_euler: Array  # (3,) rad
+    thrust_cmd: Array  # () N
+    thrust: Array  # () N
+    torque_cmd: Array  # (3,) N m
+    torque: Array  # (3,) N m
+    wind_force: Array  # (3,) N, body frame
+    wind_torque: Array  # (3,) N m, body frame
+    mass_est: Array  # () kg
+    drag_est: Array  # (3,) N s/m (RAC estimates only its z entry; x, y are NaN then; NaN: no estimates)
+    rot_drag_est: Array  # (3,) N m s/rad
+    inertia_est: Array  # (3,) kg m^2
+    force_bound: Array  # () N
+    torque_bound: Array  # () N m
+
+class Touchdown(NamedTuple):
+    """State at the interpolated touchdown instant (NaN until touchdown)."""
+
+    time: Array  # () s
+    rel_position: Array  # (3,) m
+    rel_velocity: Array  # (3,) m/s
+    rel_euler: Array  # (3,) rad
+    vessel_euler: Array  # (3,) rad
+
+class Outcome(NamedTuple):
+    """Result of one rollout."""
+
+    final: LoopState
+    status: Array  # () int32: RUNNING (no touchdown by the time limit), LANDED or DIVERGED
+    phase: Array  # () int32: 0 approach, 1 descent
+    touchdown: Touchdown
+    descent_time: Array  # () s, when the descent began
+    descent_rel_position: Array  # (3,) m, relative position when the descent began (hover error)
+    descent_by_timeout: Array  # () bool, the dwell trigger timed out
+    wave_phase: Array  # (3,) rad
+    end_time: Array  # () s, time of the last step taken (touchdown, divergence or time limit)
+
+class StepCarry(NamedTuple):
+    """The scan carry of one sample (``Vec3`` form; ``outcome_of`` gives arrays)."""
+
+    y: LoopState
+    phase: Array  # () int32
+    status: Array  # () int32
+    touchdown: Touchdown
+    descent_time: Array  # () s
+    descent_rel_position: Array  # (3,) m
+    descent_by_timeout: Array  # () bool
+    dwell: Array  # () s inside the dwell tolerance
+    quiet: Array  # () s the deck energy index has stayed below its threshold ("quiescence" trigger)
+    end_time: Array  # () s
+    wave_phase: Array  # (3,) rad
+
+class SampleContext(NamedTuple):
+    """What is drawn once per sample and fixed along its flight (batched under ``vmap``, while the
+    shared ``Params`` stay unbatched)."""
+
+    quad: QuadParams  # the dispersed true plant, ``Vec3`` form
+    noise_key: tuple[Array, Array]  # the two uint32 words of the noise key (``rng.split_key``)
+    waves: Array | None = None  # the spectral sea: the sample's phasors [cos eps, sin eps] (2K,)
+
+    def params(self, params: Params) -> Params:
+        """The sample's parameters: ``params`` with its dispersed plant."""
+        return params._replace(quad=self.quad)
+
+def to_soa(tree: Any) -> Any:
+    """Every (3,) leaf of ``tree`` as a ``Vec3`` (the closed loop's form); wind states become tuples."""
+    tree = jax.tree_util.tree_map(lambda x: wind.from_arrays(x) if isinstance(x, wind.WindState) else x, tree,
+                                  is_leaf=lambda n: isinstance(n, wind.WindState))
+    return vectors(tree)
+
+def loop_arrays(tree: Any) -> Any:
+    """``tree`` (a ``LoopState``, ``Outcome``, ``Diagnostics`` ...) with (3,) arrays and array wind states."""
+
+    def convert(x):
+        return wind.as_arrays(x) if isinstance(x, wind.WindState) else x
+
+    tree = jax.tree_util.tree_map(convert, tree, is_leaf=lambda n: isinstance(n, wind.WindState))
+    return as_arrays(tree)
+
+def _zeros_like(tree: Any) -> Any:
+    return jax.tree_util.tree_map(jnp.zeros_like, tree)
