@@ -15,11 +15,22 @@ import hashlib
 import json
 import math
 from collections.abc import Iterable, Mapping
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from landing_jax import config_defaults as defaults
 from landing_jax import config_schema as schema
+
+# re-exported: ``landing_jax.config`` is where the rest of the package and users read them
+from landing_jax.config_defaults import _DEFAULT as _DEFAULT
+from landing_jax.config_defaults import CONTROLLER_SETTINGS as CONTROLLER_SETTINGS
+from landing_jax.config_defaults import DEFAULT_SECTIONS as DEFAULT_SECTIONS
+from landing_jax.config_defaults import PAPER_CONTROLLER_TABLES as PAPER_CONTROLLER_TABLES
+from landing_jax.config_defaults import ConfigError as ConfigError
+from landing_jax.config_defaults import _flatten as _flatten
+from landing_jax.config_defaults import default_config as default_config
+from landing_jax.config_defaults import register_controller_table as register_controller_table
+from landing_jax.config_defaults import unregister_controller_table as unregister_controller_table
 
 try:  # Python >= 3.11
     import tomllib
@@ -42,63 +53,12 @@ SEA_STATES = tuple(range(1, 9))
 SPECTRAL_SEA_STATES = tuple(range(0, 9))
 
 
-class ConfigError(ValueError):
-    """A configuration problem, with a one-line message naming the key."""
-
-
-def _load_default() -> Config:
-    text = resources.files("landing_jax").joinpath("defaults/default.toml").read_text()
-    return tomllib.loads(text)
-
-
-_DEFAULT = _load_default()
-
-
-def default_config() -> Config:
-    """Return a fresh copy of the built-in default configuration (Section 5.2 descent)."""
-    return copy.deepcopy(_DEFAULT)
-
-
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            flat.update(_flatten(value, name + "."))
-        else:
-            flat[name] = value
-    return flat
-
-
-DEFAULT_KEYS = tuple(_flatten(_DEFAULT))
-DEFAULT_SECTIONS = tuple(_DEFAULT)
-# Tables of [controller] that are not a controller's gains.
-CONTROLLER_SETTINGS = ("approach", "descent", "estimates")
-# The paper's tables: the paper configurations set them, and [controller.rpc]'s set point is every
-# controller's; a user-given key of theirs is accepted whatever controllers are selected.
-PAPER_CONTROLLER_TABLES = ("rpc", "rac")
-
-
-def register_controller_table(name: str, defaults: Mapping[str, Any]) -> None:
-    """Add the gain table ``[controller.<name>]`` of a registered controller to the configuration schema.
-
-    Called by ``control.registry.register``; a table that exists already must have the same defaults.
-    """
-    global DEFAULT_KEYS
-    table = _DEFAULT["controller"]
-    if name in CONTROLLER_SETTINGS:
-        raise ConfigError(f"controller name '{name}' is reserved")
-    if name in table and table[name] != dict(defaults):
-        raise ConfigError(f"config table 'controller.{name}' exists with other defaults")
-    table[name] = copy.deepcopy(dict(defaults))
-    DEFAULT_KEYS = tuple(_flatten(_DEFAULT))
-
-
-def unregister_controller_table(name: str) -> None:
-    """Remove a table added by :func:`register_controller_table`."""
-    global DEFAULT_KEYS
-    _DEFAULT["controller"].pop(name, None)
-    DEFAULT_KEYS = tuple(_flatten(_DEFAULT))
+def __getattr__(name: str) -> Any:
+    """``DEFAULT_KEYS``: the dotted keys of the default, read from ``config_defaults`` (registering a
+    controller's gain table rebinds it there)."""
+    if name == "DEFAULT_KEYS":
+        return defaults.DEFAULT_KEYS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def check_controller_tables(config: Config, explicit: Iterable[str]) -> None:
@@ -124,9 +84,9 @@ def check_controller_tables(config: Config, explicit: Iterable[str]) -> None:
 
 def _suggest(key: str) -> str:
     leaf = key.rsplit(".", 1)[-1]
-    close = [k for k in DEFAULT_KEYS if k.rsplit(".", 1)[-1] == leaf][:1]  # a misplaced key
+    close = [k for k in defaults.DEFAULT_KEYS if k.rsplit(".", 1)[-1] == leaf][:1]  # a misplaced key
     if not close:
-        close = difflib.get_close_matches(key, DEFAULT_KEYS, n=1, cutoff=0.6)
+        close = difflib.get_close_matches(key, defaults.DEFAULT_KEYS, n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 

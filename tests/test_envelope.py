@@ -22,6 +22,7 @@ from conftest import ROOT, cli_subprocess_env, stop_at_first_chunk
 from scipy.spatial.transform import Rotation
 
 from landing_jax.analysis import criteria as crit
+from landing_jax.analysis import statistics
 from landing_jax.montecarlo import envelope as env
 
 LIMITS = crit.LandingCriteria(0.45, 1.0, 10.0, 3.5)
@@ -50,7 +51,7 @@ def test_safe_is_the_conjunction_of_the_criteria_on_random_records():
         else:
             assert reason[i] == crit.CRITERIA[[bool(o[i]) for o in ok].index(False)]
     assert set(reason) == set(crit.FAIL_REASONS)  # every reason occurs in this sample
-    stats = crit.safety_statistics(safe, reason)
+    stats = statistics.safety_statistics(safe, reason)
     assert stats["safe"] == int(safe.sum()) and sum(stats["fail_reasons"].values()) == n
     lo, hi = stats["p_safe"]["ci95"]
     assert lo < stats["p_safe"]["fraction"] < hi

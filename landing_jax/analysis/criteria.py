@@ -97,22 +97,3 @@ def safety_columns(columns: Mapping[str, np.ndarray], criteria: LandingCriteria)
     safe, reason = judge(columns["status"], columns["radius"], columns["touchdown_speed"], columns["rel_tilt"],
                          columns["deck_inclination"], criteria)
     return {"safe": safe, "fail_reason": reason}
-
-
-def safety_statistics(safe: np.ndarray, fail_reason: np.ndarray) -> dict[str, Any]:
-    """Safe count, fraction of ALL samples with its Wilson 95 % interval, and counts per fail reason."""
-    safe = np.asarray(safe, bool)
-    reasons = np.asarray(fail_reason, dtype=object)
-    return safety_statistics_of_counts(int(safe.size), int(safe.sum()),
-                                       {r: int((reasons == r).sum()) for r in FAIL_REASONS})
-
-
-def safety_statistics_of_counts(n: int, k: int, reasons: Mapping[str, int]) -> dict[str, Any]:
-    """``safety_statistics`` from ``n`` samples, ``k`` safe and the count of each fail reason (a streamed
-    summary accumulates these chunk by chunk)."""
-    from landing_jax.analysis.statistics import wilson_interval
-
-    lo, hi = wilson_interval(k, n)
-    lo, hi = (0.0 if k == 0 else lo), (1.0 if k == n else hi)  # the exact ends (no 1e-19 round-off)
-    return {"safe": k, "p_safe": {"fraction": k / n if n else None, "ci95": [lo, hi]},
-            "fail_reasons": {r: int(reasons.get(r, 0)) for r in FAIL_REASONS}}

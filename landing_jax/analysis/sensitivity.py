@@ -530,3 +530,14 @@ def run_sensitivity(scenario, names: Sequence[str], spec: MetricSpec, samples: i
         result["fd_method"] = {"method": "ridders", **dataclasses.asdict(ridders_spec)}
     result.update(run_metadata(config))
     return result
+
+
+def scenario_groups(scenarios) -> dict[Any, list[tuple[Any, Any]]]:
+    """Scenarios grouped by their static ``Settings`` (own mode and horizon): ``settings -> [(scenario, params)]``."""
+    from landing_jax.montecarlo.engine import scenario_model
+
+    groups: dict[Any, list] = {}
+    for scenario in scenarios:
+        params, settings = scenario_model(scenario, mode=scenario.config["simulation"]["mode"])
+        groups.setdefault(settings, []).append((scenario, params))
+    return groups

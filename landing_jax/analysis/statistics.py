@@ -1,4 +1,5 @@
-"""Landing-point statistics with confidence intervals, for scatter studies like the paper's Fig. 8."""
+"""Landing-point statistics with confidence intervals, for scatter studies like the paper's Fig. 8, and the
+safe-landing counts of the criteria (``analysis.criteria``)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+
+from landing_jax.analysis.criteria import FAIL_REASONS
 
 RADII_M = (0.2, 0.45)  # the paper's landing-point boundaries (Fig. 8), m
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
@@ -122,7 +125,22 @@ def scenario_statistics(columns: Mapping[str, np.ndarray]) -> dict[str, Any]:
     stats["hover_error_median"] = _num(np.median(hover)) if hover.size else None
     stats["descent_timeouts"] = int(np.asarray(columns["descent_by_timeout"], bool).sum())
     if "safe" in columns:  # tables written before [landing_criteria] have no safe column
-        from landing_jax.analysis.criteria import safety_statistics
-
         stats.update(safety_statistics(columns["safe"], columns["fail_reason"]))
     return stats
+
+
+def safety_statistics(safe: np.ndarray, fail_reason: np.ndarray) -> dict[str, Any]:
+    """Safe count, fraction of ALL samples with its Wilson 95 % interval, and counts per fail reason."""
+    safe = np.asarray(safe, bool)
+    reasons = np.asarray(fail_reason, dtype=object)
+    return safety_statistics_of_counts(int(safe.size), int(safe.sum()),
+                                       {r: int((reasons == r).sum()) for r in FAIL_REASONS})
+
+
+def safety_statistics_of_counts(n: int, k: int, reasons: Mapping[str, int]) -> dict[str, Any]:
+    """``safety_statistics`` from ``n`` samples, ``k`` safe and the count of each fail reason (a streamed
+    summary accumulates these chunk by chunk)."""
+    lo, hi = wilson_interval(k, n)
+    lo, hi = (0.0 if k == 0 else lo), (1.0 if k == n else hi)  # the exact ends (no 1e-19 round-off)
+    return {"safe": k, "p_safe": {"fraction": k / n if n else None, "ci95": [lo, hi]},
+            "fail_reasons": {r: int(reasons.get(r, 0)) for r in FAIL_REASONS}}

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from landing_jax.analysis import sensitivity as sens
+from landing_jax.analysis.sensitivity import scenario_groups as scenario_groups  # re-exported (benchmarks)
 from landing_jax.config import ConfigError
 
 STUDY_METRICS = ("mean_sq_radius", "mean_touchdown_speed", "landing_cost")
@@ -60,17 +61,6 @@ def study_parameters(study) -> list[str]:
         gains = [k for k in sens.PARAMETER_PATHS if k.startswith(f"controller.{baselines[0]}.")]
         return [*gains, *physical]
     return [*RPC_GAINS, *sens.RAC_GAINS, *physical]
-
-
-def scenario_groups(scenarios) -> dict[Any, list[tuple[Any, Any]]]:
-    """Scenarios grouped by their static ``Settings`` (own mode and horizon): ``settings -> [(scenario, params)]``."""
-    from landing_jax.montecarlo.engine import scenario_model
-
-    groups: dict[Any, list] = {}
-    for scenario in scenarios:
-        params, settings = scenario_model(scenario, mode=scenario.config["simulation"]["mode"])
-        groups.setdefault(settings, []).append((scenario, params))
-    return groups
 
 
 def run_sensitivity_study(study, samples: int, names: Sequence[str] = STUDY_PARAMETERS,

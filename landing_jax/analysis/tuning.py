@@ -16,30 +16,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-# (gain raised by the projection, gain on the right, offset): 2 lhs > rhs + offset (Theorems 1 and 2)
-STABILITY_CONDITIONS = (
-    ("k2", "kc1", 0.0), ("k4", "kc3", 0.0), ("kc2", "kc1", 1.0), ("kc4", "kc3", 1.0),
-    ("k6", "kc5", 0.0), ("k8", "kc7", 0.0), ("kc6", "kc5", 1.0), ("kc8", "kc7", 1.0),
-)
-MARGIN = 1.05
-
-
-def project(values: dict[str, float], margin: float = MARGIN) -> dict[str, float]:
-    """Raise gains so every stability condition holds with ``margin``; ``values`` maps paper names."""
-    out = dict(values)
-    for lhs, rhs, offset in STABILITY_CONDITIONS:
-        if lhs in out and rhs in out:
-            out[lhs] = max(out[lhs], margin * (out[rhs] + offset) / 2.0)
-    return out
-
-
-def satisfies_conditions(values: dict[str, float]) -> bool:
-    """Whether every stability condition among ``values`` holds strictly, and all gains are positive."""
-    ok = all(v > 0 for v in values.values())
-    for lhs, rhs, offset in STABILITY_CONDITIONS:
-        if lhs in values and rhs in values:
-            ok &= 2 * values[lhs] > values[rhs] + offset
-    return bool(ok)
+# re-exported: the tuner's projection (``tune``, ``controller_projection``), read here by callers and tests
+from landing_jax.control.stability import MARGIN as MARGIN
+from landing_jax.control.stability import STABILITY_CONDITIONS as STABILITY_CONDITIONS
+from landing_jax.control.stability import project as project
+from landing_jax.control.stability import satisfies_conditions as satisfies_conditions
 
 
 def controller_projection(keys: Sequence[str], labels: Sequence[str], config: dict):
@@ -218,11 +199,10 @@ def _group_gradients(scenarios, keys, spec, seed: int, indices: np.ndarray, mode
     """Per scenario ``(name, values -> (J, dJ/dvalues), params, settings)``; scenarios whose static
     settings agree share one compiled gradient (parameters are an argument)."""
     from landing_jax.analysis import sensitivity as sens
-    from landing_jax.analysis.studies import scenario_groups
     from landing_jax.closed_loop import compiler_options
 
     out, used = [], mode
-    for settings, members in scenario_groups(scenarios).items():
+    for settings, members in sens.scenario_groups(scenarios).items():
         used = ("forward" if len(keys) <= 2 else "reverse") if mode == "auto" else mode
         fn = _gradient(sens.batch_metrics(settings, keys, [spec], seed, indices, checkpointed=used == "reverse"),
                        used, compiler_options())

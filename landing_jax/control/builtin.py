@@ -1,14 +1,15 @@
 """The built-in controllers: the paper's RPC (approach) and RAC (descent), the cascaded PID and the
-geometric SE(3) baselines (both phases). Imported by the registry on first use."""
+geometric SE(3) baselines (both phases): :data:`BUILTINS`, which the registry registers on first use."""
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 
 from landing_jax.control import geometric, pid
+from landing_jax.control.interface import Controller, Measurements
 from landing_jax.control.rac import RACGains, RACState, rac_law
-from landing_jax.control.registry import Controller, Measurements, register
 from landing_jax.control.rpc import RPCGains, RPCState, rpc_law
+from landing_jax.control.stability import project
 from landing_jax.physics.vec3 import Vec3, vectors
 
 _ESTIMATE_NAMES = ("mass_est", "drag_est", "rot_drag_est", "inertia_est", "force_bound", "torque_bound")
@@ -49,22 +50,21 @@ def _rac_estimates(state) -> dict:
 
 
 def _rpc_project(values: dict) -> dict:
-    from landing_jax.analysis.tuning import project
-
     return project(values)
 
 
-RPC = register(Controller(
+RPC = Controller(
     name="rpc", gains_type=RPCGains, defaults=None, init_state=_rpc_init, law=_rpc_law,
     fastest_mode=lambda gains, inertia, mass: gains.k4 / jnp.asarray(inertia)[0],
-    estimates=_rpc_estimates, project=_rpc_project, phases=("approach",)))
-RAC = register(Controller(
+    estimates=_rpc_estimates, project=_rpc_project, phases=("approach",))
+RAC = Controller(
     name="rac", gains_type=RACGains, defaults=None, init_state=_rac_init, law=_rac_law,
     fastest_mode=lambda gains, inertia, mass: gains.k8 / jnp.asarray(inertia)[0],
-    estimates=_rac_estimates, project=_rpc_project, phases=("descent",)))
-PID = register(Controller(
+    estimates=_rac_estimates, project=_rpc_project, phases=("descent",))
+PID = Controller(
     name="pid", gains_type=pid.PIDGains, defaults=None, init_state=pid.pid_init, law=pid.pid_law,
-    fastest_mode=pid.pid_fastest_mode, project=pid.pid_project))
-GEOMETRIC = register(Controller(
+    fastest_mode=pid.pid_fastest_mode, project=pid.pid_project)
+GEOMETRIC = Controller(
     name="geometric", gains_type=geometric.GeometricGains, defaults=None, init_state=geometric.geometric_init,
-    law=geometric.geometric_law, fastest_mode=geometric.geometric_fastest_mode))
+    law=geometric.geometric_law, fastest_mode=geometric.geometric_fastest_mode)
+BUILTINS = (RPC, RAC, PID, GEOMETRIC)  # registered in this order by ``control.registry`` on first use

@@ -28,8 +28,8 @@ import jax.numpy as jnp
 from jax import Array
 
 from landing_jax.control.common import SaturationBounds, safe_norm, saturate
+from landing_jax.control.interface import Measurements, phase_reference
 from landing_jax.control.pid import thrust_vector_limit
-from landing_jax.control.registry import Measurements, phase_reference
 from landing_jax.control.rpc import ControlOutput
 from landing_jax.physics.rotations import Mat3, Vec3, arcsin, cross3, dot3, sincos, vectors
 

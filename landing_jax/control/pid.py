@@ -37,7 +37,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from landing_jax.control.common import SaturationBounds, safe_norm, saturate
-from landing_jax.control.registry import Measurements, phase_reference
+from landing_jax.control.interface import Measurements, phase_reference
 from landing_jax.control.rpc import ControlOutput, desired_attitude
 from landing_jax.physics.rotations import Vec3, cross3, dot3, map3, matvec, vec3, vectors
 

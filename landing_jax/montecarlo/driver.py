@@ -46,15 +46,12 @@ from landing_jax import config as cfg
 from landing_jax.analysis.criteria import LandingCriteria
 from landing_jax.analysis.statistics import scenario_statistics
 from landing_jax.montecarlo import engine
+from landing_jax.montecarlo.errors import SweepError as SweepError  # re-exported: the callers read it here
 from landing_jax.montecarlo.study import Study
 from landing_jax.provenance import atomic_write, atomic_write_json, atomic_write_text, run_metadata
 
 MANIFEST = "sweep.json"
 STRING_COLUMNS = ("scenario", "status", "fail_reason")
-
-
-class SweepError(RuntimeError):
-    """A sweep that cannot start or continue (one-line message)."""
 
 
 class SweepIncomplete(SweepError):
@@ -222,8 +219,8 @@ def _streamed_statistics(chunks, capacity: int | None = None) -> dict[str, Any]:
     Chan et al.'s pairwise update) and the landed radii (filled into one array of ``capacity`` rows, the
     scenario's sample count, for the percentiles); then one pass per median, one column at a time.
     """
-    from landing_jax.analysis.criteria import FAIL_REASONS, safety_statistics_of_counts
-    from landing_jax.analysis.statistics import RADII_M, _num, wilson_interval
+    from landing_jax.analysis.criteria import FAIL_REASONS
+    from landing_jax.analysis.statistics import RADII_M, _num, safety_statistics_of_counts, wilson_interval
 
     n = k = no_td = div = timeouts = descents = n_safe = 0
     reasons = dict.fromkeys(FAIL_REASONS, 0)

@@ -28,6 +28,7 @@ import numpy as np
 from landing_jax import config as cfg
 from landing_jax import config_schema as schema
 from landing_jax.analysis.criteria import FAIL_REASONS
+from landing_jax.montecarlo.envelope_csv import read_envelope_csv as read_envelope_csv  # re-exported
 from landing_jax.montecarlo.study import Study, load_study
 from landing_jax.provenance import atomic_write_json, atomic_write_text
 
@@ -252,14 +253,6 @@ def write_envelope_csv(path: Path, axes: Sequence[Axis], rows: list[dict[str, An
         writer.writerow(["" if row[c] is None else (repr(row[c]) if isinstance(row[c], float) else row[c])
                          for c in columns])
     atomic_write_text(path, buffer.getvalue())
-
-
-def read_envelope_csv(path: str | Path) -> tuple[list[str], list[dict[str, float]]]:
-    """``(columns, rows)`` of an ``envelope.csv``, every value a float (NaN where empty)."""
-    with open(path, newline="") as handle:
-        reader = csv.DictReader(handle)
-        rows = [{k: (float(v) if v != "" else math.nan) for k, v in r.items()} for r in reader]
-        return list(reader.fieldnames or []), rows
 
 
 def run_envelope(study: Study, axes: Sequence[Axis], out_dir: str | Path, level: float = 0.95,

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from landing_jax.montecarlo.driver import SweepError
+from landing_jax.montecarlo.errors import SweepError
 from landing_jax.montecarlo.study import Study
 
 MAX_RETRIES = 3

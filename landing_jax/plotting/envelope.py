@@ -459,7 +459,7 @@ def plot_envelope_directory(directory: str | Path, fmt: str = output.DEFAULT_FOR
     ``samples``; level 0.95). Returns the paths written."""
     import json
 
-    from landing_jax.montecarlo.envelope import read_envelope_csv
+    from landing_jax.montecarlo.envelope_csv import read_envelope_csv
 
     directory = Path(directory)
     meta = directory / "envelope.json"
