@@ -36,6 +36,8 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "initial.start": ("hover", "explicit"),
     "mission.descent_trigger": ("time", "dwell", "quiescence"),
     "vessel.sea_model": ("table2", "spectrum"),
+    "vehicle.preset": ("paper", "iris"),  # airframe.presets.PRESETS (tests/test_vehicle_config.py)
+    "vehicle.layout": ("preset", "x", "+"),  # airframe.spec.LAYOUTS
 }
 
 SEA_STATES = tuple(range(1, 9))
@@ -426,6 +428,14 @@ def validate(config: Config) -> None:
     _require(flat["touchdown.z_touchdown_m"] < flat["initial.hover_height_m"], "touchdown.z_touchdown_m",
              "must be below initial.hover_height_m")
     validate_controllers(config)
+    validate_vehicle(config)
+
+
+def validate_vehicle(config: Config) -> None:
+    """``[vehicle]`` and ``[control]``: the airframe resolves (``airframe.spec.vehicle_spec``, one-line errors)."""
+    from landing_jax.airframe.spec import vehicle_spec
+
+    vehicle_spec(config)
 
 
 # Baseline gains that must be positive (divisors, bandwidths, the model); the others must be non-negative.

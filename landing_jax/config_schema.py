@@ -78,6 +78,10 @@ DESCENT_FLIES = When("simulation.mode", ("rpc",), "not in")
 # The paper's adaptive laws (RPC and RAC) read the initial estimates and the disturbance-adaptation switch.
 PAPER_LAWS = ((When("controller.approach", ("rpc",)), APPROACH_FLIES),
               (When("controller.descent", ("rac",)), DESCENT_FLIES))
+# The ideal vehicle of Table 1 reads [quadrotor]'s mass and inertia and [saturation]; a rotor vehicle reads its own
+# (airframe/spec.py: vehicle_spec).
+PAPER_VEHICLE = When("vehicle.preset", ("paper",))
+ROTOR_VEHICLE = When("vehicle.preset", ("paper",), "not in")
 
 READ_WHEN: dict[str, Condition] = {
     "mission.descent_trigger": (MISSION,),
@@ -100,6 +104,14 @@ READ_WHEN: dict[str, Condition] = {
     **{f"wind.{k}": (When("wind.sigma", (0.0,), ">"),) for k in ("length_scale_m", "airspeed_mps", "noise_intensity")},
     **{f"controller.estimates.{k}": PAPER_LAWS for k in ("drag_N_s_per_m", "mass_kg", "rot_drag_N_m_s_per_rad",
                                                           "inertia_kg_m2", "force_bound", "torque_bound")},
+    "quadrotor.mass_kg": (PAPER_VEHICLE,),
+    "quadrotor.inertia_kg_m2": (PAPER_VEHICLE,),
+    **{f"saturation.{k}": (PAPER_VEHICLE,) for k in ("thrust_min_N", "thrust_max_N", "torque_max_N_m")},
+    "vehicle.layout": (ROTOR_VEHICLE,),
+    "vehicle.arm_length_m": (ROTOR_VEHICLE, When("vehicle.layout", ("x", "+"))),
+    **{f"vehicle.{k}": (ROTOR_VEHICLE,) for k in ("mass_kg", "inertia_kg_m2", "thrust_coefficient_N_s2_per_rad2",
+                                                   "moment_coefficient_m", "speed_idle_radps", "speed_max_radps",
+                                                   "time_constant_up_s", "time_constant_down_s")},
 }
 
 # Every controller's set point lives in [controller.rpc]; the RPC's other keys are its gains.
@@ -184,6 +196,7 @@ UNITS: dict[str, str] = {
     "wind.sigma": "m/s, rad/s (drag coupling) or N, N m (force coupling)", "wind.noise_intensity": "-",
     "controller.estimates.force_bound": "N", "controller.estimates.torque_bound": "N m",
     "sweep.samples": "samples", "sweep.chunk_size": "samples", "controller.rpc.omega_n": "rad/s",
+    "vehicle.thrust_coefficient_N_s2_per_rad2": "N s^2/rad^2", "control.rate_hz": "Hz",
 }
 _SUFFIX_UNITS = (("_N_m_s_per_rad", "N m s/rad"), ("_N_s_per_m", "N s/m"), ("_kg_m2", "kg m^2"), ("_m_per_s2", "m/s^2"),
                  ("_radps", "rad/s"), ("_mps", "m/s"), ("_N_m", "N m"), ("_kg", "kg"), ("_deg", "deg"),
@@ -242,12 +255,16 @@ def ranges(choices: Mapping[str, Sequence[str]]) -> dict[str, Range | str]:
     for key in ("wind.sigma", "wind.noise_intensity", "touchdown.z_touchdown_m", "controller.estimates.force_bound",
                 "controller.estimates.torque_bound", "mission.quiescence_time_s", "mission.dwell_time_s",
                 "vessel.significant_wave_height_m", "vessel.peak_period_s", "vessel.spreading_s",
-                "vessel.forward_speed_mps"):
+                "vessel.forward_speed_mps", "vehicle.arm_length_m", "vehicle.mass_kg",
+                "vehicle.thrust_coefficient_N_s2_per_rad2", "vehicle.moment_coefficient_m", "vehicle.speed_idle_radps",
+                "vehicle.speed_max_radps", "vehicle.time_constant_up_s", "vehicle.time_constant_down_s",
+                "control.rate_hz", "control.latency_s"):
         out[key] = nonneg
     for key in ("quadrotor.inertia_kg_m2", "vessel.inertia", "wind.length_scale_m",
                 "controller.estimates.inertia_kg_m2"):
         out[key] = "every entry > 0"
-    for key in ("quadrotor.drag_N_s_per_m", "quadrotor.rot_drag_N_m_s_per_rad", "vessel.damping"):
+    for key in ("quadrotor.drag_N_s_per_m", "quadrotor.rot_drag_N_m_s_per_rad", "vessel.damping",
+                "vehicle.inertia_kg_m2"):
         out[key] = "every entry >= 0"
     for key in ("dispersion.mass_fraction", "dispersion.inertia_fraction", "dispersion.drag_fraction",
                 "dispersion.rot_drag_fraction"):

@@ -216,6 +216,30 @@ CASES = [
      "config key 'landing_criteria.pad_radius_m' must be positive; got -1"),
     ("bad-trigger", ["simulate", "--set", "mission.descent_trigger=calm"],
      "config key 'mission.descent_trigger' must be one of time, dwell, quiescence; got 'calm'"),
+    # [vehicle] and [control]: airframe.spec.vehicle_spec, called by config.validate (issue 23)
+    ("vehicle-unknown-preset", ["simulate", "--set", 'vehicle.preset="nope"'],
+     "config key 'vehicle.preset' must be one of paper, iris; got 'nope'"),
+    ("vehicle-rate-needs-step", ["simulate", "--set", 'vehicle.preset="iris"'],
+     "config key 'control.rate_hz' (400 Hz, the iris preset's) needs a control period 1/rate_hz = 0.0025 s that "
+     "is a whole number of plant steps, but simulation.dt_s = 0.02 s does not divide it: set simulation.dt_s"),
+    ("vehicle-latency-steps", ["simulate", "--set", "control.latency_s=0.03"],
+     "config key 'control.latency_s' (0.03 s) is not a whole number of plant steps simulation.dt_s = 0.02 s"),
+    ("vehicle-latency-horizon", ["simulate", "--set", "control.latency_s=4"],
+     "config key 'control.latency_s' (4 s) is beyond the horizon simulation.duration_s = 3 s"),
+    ("vehicle-x-without-arm", ["simulate", "--set", 'vehicle.preset="iris"', "--set", "simulation.dt_s=0.0025",
+                               "--set", 'vehicle.layout="x"'],
+     "config key 'vehicle.arm_length_m' must be positive under vehicle.layout = \"x\"; got 0.0"),
+    ("vehicle-no-yaw", ["simulate", "--set", 'vehicle.preset="iris"', "--set", "simulation.dt_s=0.0025",
+                        "--set", "vehicle.moment_coefficient_m=1e-30"],
+     "config key 'vehicle.moment_coefficient_m' leaves the rotors no yaw torque (allocation matrix rank 3 < 4"),
+    ("vehicle-negative-override", ["simulate", "--set", 'vehicle.preset="iris"', "--set", "simulation.dt_s=0.0025",
+                                   "--set", "vehicle.time_constant_up_s=-0.01"],
+     "config key 'vehicle.time_constant_up_s' must be non-negative (0 = the preset's value); got -0.01"),
+    ("vehicle-override-under-paper", ["simulate", "--set", "vehicle.mass_kg=1"],
+     "config key 'vehicle.mass_kg' acts only under vehicle.preset != \"paper\""),
+    ("vehicle-saturation-under-iris", ["simulate", "--set", 'vehicle.preset="iris"', "--set", "simulation.dt_s=0.0025",
+                                       "--set", "saturation.thrust_max_N=30"],
+     "config key 'saturation.thrust_max_N' acts only under vehicle.preset = \"paper\""),
 ]
 
 

@@ -28,12 +28,19 @@ BASES = {
                            "wind.sigma=0", "simulation.duration_s=20"],
     "mission_time_rpc_geometric": ['simulation.mode="mission"', 'controller.descent="geometric"',
                                    "simulation.duration_s=30"],
+    # rotor overrides near the Iris's values, so that the walk's relative perturbations stay flyable
+    "iris_x": ['vehicle.preset="iris"', 'vehicle.layout="x"', "vehicle.arm_length_m=0.25", "simulation.dt_s=0.0025",
+               "simulation.duration_s=0.5", "vehicle.thrust_coefficient_N_s2_per_rad2=5.84e-6",
+               "vehicle.speed_max_radps=1500"],
 }
 
 # Keys that the engine does not receive through ``closed_loop.build`` but something else reads.
 NOT_ENGINE = {
     "simulation.seed": "the sample keys (rng: master seed and sample index)",
     "sweep.samples": "the sweep and envelope commands", "sweep.chunk_size": "the sweep and envelope commands",
+    # issue 23: airframe.spec.vehicle_spec reads them (tests/test_vehicle_config.py) until the loop's build does
+    **{k: "airframe.spec.vehicle_spec (VehicleSpec)" for k in cfg.DEFAULT_KEYS
+       if k.startswith(("vehicle.", "control."))},
 }
 
 # Keys whose parameter leaf is built whatever the condition, but which the loop does not use when the condition
@@ -50,6 +57,11 @@ MASKED = {
     "wind.": "sigma = 0 multiplies the turbulence filters' input and output",
     "options.wave_amplitude": "Table 2's zeta is unused under the spectral sea",
     "options.centre_wave_displacement": "read only inside the zero_mean_rates branch (initial_state)",
+    # issue 23: a rotor preset's VehicleSpec replaces them (its mass, inertia and rotor-derived bounds) once the
+    # loop's build reads the spec; until then the build still receives them
+    "quadrotor.mass_kg": "VehicleSpec.vehicle.mass under a rotor preset",
+    "quadrotor.inertia_kg_m2": "VehicleSpec.vehicle.inertia under a rotor preset",
+    "saturation.": "VehicleSpec's rotor-derived bounds under a rotor preset",
 }
 
 
@@ -193,7 +205,9 @@ def test_no_key_is_a_silent_no_op(bases, numpy_build):
         for key in cfg.DEFAULT_KEYS:
             changed = _perturbed(base, key)
             if changed is None:
-                assert key in ("vessel.rao_file",) or key.startswith(("controller.approach", "controller.descent")), \
+                # vehicle.preset: "iris" needs a plant step dividing 1/400 s (flipped under the iris_x base)
+                assert key in ("vessel.rao_file", "vehicle.preset") or key.startswith(
+                    ("controller.approach", "controller.descent")), \
                     f"{key}: no valid perturbation under {name}"
                 continue
             if schema.is_read(key, flat):

@@ -6,10 +6,12 @@ One concept per module:
 - :mod:`~landing_jax.airframe.presets`: :class:`VehicleParams` and the ``"paper"`` / ``"iris"`` presets;
 - :mod:`~landing_jax.airframe.motors`: first-order rotor-speed lag with spin-up / spin-down constants;
 - :mod:`~landing_jax.airframe.mixer`: allocation matrix, its inverse, PX4-style prioritised desaturation;
-- :mod:`~landing_jax.airframe.discrete`: zero-order hold, delay line and their validation helpers.
+- :mod:`~landing_jax.airframe.discrete`: zero-order hold, delay line and their validation helpers;
+- :mod:`~landing_jax.airframe.spec`: ``[vehicle]`` and ``[control]`` resolved into a :class:`VehicleSpec`
+  (:func:`vehicle_spec`, called by ``config.validate``).
 
 Every function is pure and acts on one sample (vmap at the driver). Nothing here is wired into
-``closed_loop.py`` yet: docs/model/airframe.md says what remains.
+``closed_loop.py`` yet (the configuration is: ``spec.py``): docs/model/airframe.md says what remains.
 
 Frames and units: the body frame is the project's (``physics/quadrotor.py``): x forward, y left, z up, thrust
 along +z body; SI units throughout (kg, m, s, rad, N, N m).

@@ -84,6 +84,17 @@ _IRIS_MAX_ROT_VELOCITY = 1100.0  # rad/s, <maxRotVelocity> L360 (L377, L394, L41
 # <zero_position_armed>100 (L472-475 for rotor1, the same for rotor2..4): a zero command when armed is 100 rad/s.
 _IRIS_IDLE_ROT_VELOCITY = 100.0  # rad/s, <zero_position_armed> L475
 
+# The control rate of the Iris preset, Hz. The project's laws (RPC/RAC, the baselines) output the thrust and the
+# body torques directly, the job of PX4's innermost multicopter loop, mc_rate_control, whose torque set points
+# feed the control allocator. That loop runs on every vehicle_angular_velocity update, published at most at
+# IMU_GYRO_RATEMAX: "Gyro control data maximum publication rate (inner loop rate) [...] This is the loop rate for
+# the rate controller and outputs", default 400 Hz (PX4/PX4-Autopilot@921345ae1fb9cbcd1a391147323b91bd66c6792b:
+# src/modules/sensors/vehicle_angular_velocity/imu_gyro_parameters.yaml, IMU_GYRO_RATEMAX L90-106,
+# "default: 400" L106; https://docs.px4.io/main/en/advanced_config/parameter_reference.html#IMU_GYRO_RATEMAX).
+IRIS_CONTROL_RATE_HZ = 400.0
+# No documented transport delay of PX4 SITL's actuator path was found, so the Iris preset adds none.
+IRIS_LATENCY_S = 0.0
+
 # Table 1 of the paper (landing_jax/defaults/default.toml [quadrotor]; tests/test_airframe.py checks they agree).
 _PAPER_MASS = 2.0  # kg, m_1
 _PAPER_INERTIA = (1.2416, 1.2416, 2.4832)  # kg m^2, diag(I_1)
