@@ -30,7 +30,7 @@ LAYERS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("config", "loading and validating configurations (validation reads the controller registry)",
      ("landing_jax.config", "landing_jax.config_reference")),
     ("closed loop", "the closed-loop model and its checks, and the baselines' other implementations of it",
-     ("landing_jax.closed_loop", "landing_jax.loop.*", "landing_jax.validity", "landing_jax.baselines.*")),
+     ("landing_jax.closed_loop", "landing_jax.closed_loop.*", "landing_jax.validity", "landing_jax.baselines.*")),
     ("plotting", "figures from arrays, tables and summaries (the runs above draw with it)",
      ("landing_jax.plotting.*",)),
     ("runs", "provenance, the compilation cache, the Monte-Carlo engine, driver and envelope, one trajectory",

@@ -25,7 +25,7 @@ def test_the_import_graph_is_read_whole():
     # a function-level import, a relative-free "from landing_jax import x" and a module-level import
     assert "landing_jax.analysis.tuning" in graph["landing_jax.analysis.studies"]
     assert "landing_jax.config" in graph["landing_jax.montecarlo.driver"]
-    assert "landing_jax.control.registry" in graph["landing_jax.closed_loop"]
+    assert "landing_jax.control.registry" in graph["landing_jax.closed_loop.control"]
 
 
 def test_the_import_graph_has_no_cycle():
@@ -55,13 +55,13 @@ def test_the_checks_report_a_cycle_an_upward_edge_and_a_module_without_a_layer()
     assert layers.cycles({"a": {"b"}, "b": set()}) == []
 
 
-def test_a_module_entry_beats_its_package_and_the_future_loop_package_has_a_layer():
+def test_a_module_entry_beats_its_package_and_the_loop_stages_have_the_loop_layer():
     names = [name for name, _, _ in layers.LAYERS]
     assert names[layers.layer_of("landing_jax.analysis.criteria")] == "base"
     assert names[layers.layer_of("landing_jax.analysis.tuning")] == "analysis"
     assert names[layers.layer_of("landing_jax.analysis")] == "analysis"
-    assert layers.layer_of("landing_jax.loop") == layers.layer_of("landing_jax.loop.step") == \
-        layers.layer_of("landing_jax.closed_loop")
+    assert layers.layer_of("landing_jax.closed_loop.rollout") == layers.layer_of("landing_jax.closed_loop") == \
+        names.index("closed loop")
     assert layers.layer_of("landing_jax.unknown") is None
 
 

@@ -53,7 +53,7 @@ from landing_jax.airframe.presets import (
     check_vehicle,
     vehicle_preset,
 )
-from landing_jax.config import ConfigError
+from landing_jax.config_defaults import ConfigError
 
 # The control rate (Hz, 0 = continuous evaluation inside RK4) and the latency (s) of each preset.
 PRESET_CONTROL_RATE_HZ = {"paper": 0.0, "iris": IRIS_CONTROL_RATE_HZ}
