@@ -50,7 +50,8 @@ def test_a_stage_that_removes_the_wind_equals_a_config_without_wind():
     rigid body's slope of a configuration whose wind is switched off (steady, gust and turbulence zero); the
     vessel's slope is untouched by either. An independent route to the same numbers through the stage seam."""
     windy = load("simulation.mode=\"mission\"")
-    calm = load("simulation.mode=\"mission\"", "wind.steady=0.0", "wind.sigma=0.0", "wind.gust_amplitude=[0.0, 0.0, 0.0]")
+    calm = load("simulation.mode=\"mission\"", "wind.steady=0.0", "wind.sigma=0.0",
+                "wind.gust_amplitude=[0.0, 0.0, 0.0]")
 
     def no_wind(settings, s):
         zero = jax.tree_util.tree_map(jnp.zeros_like, s["force_dist"])
