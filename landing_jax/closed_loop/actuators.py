@@ -1,15 +1,47 @@
-"""Allocation and actuators stage: from the controllers' commanded thrust and torques to those applied.
+"""Allocation and actuators stage: from the controllers' commands to the thrust and torques applied.
 
-The paper's configuration has instant actuators: the applied collective thrust (N, along body z) and torques
-(N m, body frame) are the commands, already saturated to eq. (9)'s box by the controllers.
+- Ideal actuators (``vehicle.preset = "paper"``), continuous control: the applied collective thrust (N, along
+  body z) and torques (N m, body frame) are the commands, already inside eq. (9)'s box (the controllers saturate).
+- Ideal actuators, discrete control: the held (and delayed) wrench ``[F_total, tau_x, tau_y, tau_z]``.
+- Rotors (``vehicle.preset = "iris"``): the mixer turned the wrench into rotor speed commands at the control
+  instant (``control.control_instant``); each rotor's speed follows its held command through a first-order lag
+  with separate spin-up and spin-down constants (``airframe/motors.py``, PX4-SITL_gazebo-classic's
+  ``FirstOrderFilter``). Inside a plant step the command is constant, so the speed is known in closed form at every
+  RK4 stage time, ``w(t) = w_c + (w_0 - w_c) exp(-(t - t_0) / tau)`` (the multirate scheme: the lag exactly, the
+  rigid body by RK4); the thrusts ``T_i = k_f w_i^2`` give the wrench through the allocation matrix
+  (``airframe/mixer.py``: ``tau_x = y_i T_i``, ``tau_y = -x_i T_i``, ``tau_z = -s_i k_m T_i``). The rotor speeds
+  advance by ``airframe.motors.motor_step`` (the same closed form at ``t_0 + dt``) after the step.
 """
 
 from __future__ import annotations
 
+import jax.numpy as jnp
+from jax import Array
+
+from landing_jax.airframe.motors import MotorParams
 from landing_jax.closed_loop.state import Settings
+from landing_jax.physics.rotations import Vec3
+
+
+def rotor_speeds(speed0: Array, command: Array, motors: MotorParams, elapsed: Array) -> Array:
+    """(n,) rotor speeds (rad/s) ``elapsed`` s after ``speed0`` (n,) with ``command`` (n,) rad/s held (exact lag,
+    the command clipped to the speed limits; ``airframe.motors.motor_step`` at ``elapsed = dt``)."""
+    target = jnp.clip(command, motors.speed_min, motors.speed_max)
+    tau = jnp.where(target > speed0, motors.time_constant_up, motors.time_constant_down)
+    return target + (speed0 - target) * jnp.exp(-elapsed / tau)
 
 
 def flow(settings: Settings, s: dict) -> dict:
-    """Outputs ``thrust`` (() N) and ``torque`` (``Vec3`` N m, body frame) applied to the rigid body."""
+    """Outputs ``thrust`` (() N, body z) and ``torque`` (``Vec3`` N m, body frame) applied to the rigid body;
+    with rotors also ``rotor_thrust`` ((n,) N)."""
+    if settings.actuators == "rotors":
+        airframe = s["params"].airframe
+        speeds = rotor_speeds(s["rotors0"], s["applied"], airframe.motors, s["t"] - s["t0"])
+        thrusts = airframe.motors.thrust_coefficient * speeds * speeds
+        wrench = airframe.mixer.allocation @ thrusts
+        return {"thrust": wrench[0], "torque": Vec3(wrench[1], wrench[2], wrench[3]), "rotor_thrust": thrusts}
+    if settings.discrete:
+        w = s["applied"]
+        return {"thrust": w[0], "torque": Vec3(w[1], w[2], w[3])}
     out = s["command"]
     return {"thrust": out.thrust, "torque": out.torque}

@@ -12,7 +12,11 @@ from jax import Array
 
 from landing_jax import config as cfg
 from landing_jax import validity
+from landing_jax.airframe.mixer import Mixer
+from landing_jax.airframe.motors import MotorParams
+from landing_jax.airframe.spec import VehicleSpec, allocation_numpy, vehicle_spec
 from landing_jax.closed_loop.state import (
+    Airframe,
     Dispersion,
     InitialConditions,
     InitialEstimates,
@@ -55,8 +59,19 @@ def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
     ini, est = config["initial"], config["controller"]["estimates"]
     mis, dis = config["mission"], config["dispersion"]
     rpc_cfg, rac_cfg = config["controller"]["rpc"], config["controller"]["rac"]
+    spec = vehicle_spec(config)
+    if spec.ideal:  # the paper's vehicle: Table 1's rigid body, eq. (9)'s box (read as they stand: bit for bit)
+        mass, inertia = a(quad["mass_kg"]), a(quad["inertia_kg_m2"])
+        sat = config["saturation"]
+        bounds = SaturationBounds(a(sat["thrust_min_N"]), a(sat["thrust_max_N"]), a(sat["torque_max_N_m"]))
+        airframe = None
+    else:  # a rotor vehicle: its rigid body; the laws' box from the rotor limits (airframe/spec.py), the mixer
+        # enforcing the real limits with PX4's priority (roll/pitch, then thrust, then yaw)
+        mass, inertia = a(spec.vehicle.mass), a(spec.vehicle.inertia)
+        bounds = SaturationBounds(a(spec.thrust_min_N), a(spec.thrust_max_N), a(max(spec.torque_max_N_m)))
+        airframe = airframe_params(spec, a)
     params = Params(
-        quad=QuadParams(a(quad["mass_kg"]), a(quad["inertia_kg_m2"]), a(quad["drag_N_s_per_m"]),
+        quad=QuadParams(mass, inertia, a(quad["drag_N_s_per_m"]),
                         a(quad["rot_drag_N_m_s_per_rad"]), a(quad["gravity_m_per_s2"])),
         vessel=VesselParams(a(ves["inertia"]), a(ves["damping"]), a(ves["thrust"]), a(zeta), a(frequency),
                             a(ves["disturbance_amplitude"]), a(ves["disturbance_frequency_radps"]),
@@ -66,8 +81,7 @@ def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
                              a(wnd["gust_frequency_radps"])),
         rpc=RPCGains(**{f: a(rpc_cfg[k]) for f, k in zip(RPCGains._fields, _rpc_keys())}),
         rac=RACGains(**{f: a(rac_cfg[f]) for f in RACGains._fields}),
-        bounds=SaturationBounds(a(config["saturation"]["thrust_min_N"]), a(config["saturation"]["thrust_max_N"]),
-                                a(config["saturation"]["torque_max_N_m"])),
+        bounds=bounds,
         estimates=InitialEstimates(a(est["drag_N_s_per_m"]), a(est["mass_kg"]), a(est["rot_drag_N_m_s_per_rad"]),
                                    a(est["inertia_kg_m2"]), a(est["force_bound"]), a(est["torque_bound"])),
         initial=InitialConditions(
@@ -92,6 +106,7 @@ def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
                               a(dis["rot_drag_fraction"])),
         controllers=_controller_gains_of(config, a),
         sea=sea_parameters(config, dtype) if ves["sea_model"] == "spectrum" else None,
+        airframe=airframe,
     )
     n_steps = validity.n_steps(config)
     settings = Settings(
@@ -103,8 +118,22 @@ def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
         wave_components=int(ves["wave_components"]) if ves["sea_model"] == "spectrum" else 0,
         deck_offset=tuple(float(c) for c in ves["deck_offset_m"]),
         quiescence=sim["mode"] == "mission" and mis["descent_trigger"] == "quiescence",
+        actuators="ideal" if spec.ideal else "rotors",
+        control_period_steps=spec.period_steps, delay_steps=spec.delay_steps,
     )
     return params, settings
+
+def airframe_params(spec: VehicleSpec, a) -> Airframe:
+    """``Params.airframe`` of a rotor vehicle: its mixer and motors (float64 on the host, then cast by ``a``)."""
+    v = spec.vehicle  # checked by vehicle_spec (rank 4, a thrust column raising every rotor): make_mixer's, in NumPy
+    allocation = allocation_numpy(v)
+    k_f = np.asarray(v.thrust_coefficient, dtype=np.float64)
+    mixer = Mixer(allocation, np.linalg.pinv(allocation), k_f * np.asarray(v.speed_min) ** 2,
+                  k_f * np.asarray(v.speed_max) ** 2, k_f)
+    motors = MotorParams(np.asarray(v.speed_min), np.asarray(v.speed_max), np.asarray(v.time_constant_up),
+                         np.asarray(v.time_constant_down), np.asarray(v.thrust_coefficient))
+    return Airframe(Mixer(*(a(x) for x in mixer)), MotorParams(*(a(x) for x in motors)))
+
 
 PAPER_CONTROLLERS = ("rpc", "rac")  # their gains are ``Params.rpc`` and ``Params.rac``
 

@@ -113,8 +113,16 @@ def stages(settings: Settings) -> tuple[Stage, ...]:
 
     environment (sea, wind) -> sensing -> estimation -> control -> actuators -> rigid body. The paper's
     configuration is the ideal choice of each: perfect measurement, no estimator, the controllers evaluated
-    continuously inside RK4, instant actuators.
+    continuously inside RK4, instant actuators. In discrete time (``Settings.discrete``) the control stage
+    reads the output held since the last control instant, and sensing and estimation run at the instants.
     """
+    if settings.discrete:  # sensing, estimation and the laws run at the control instants (instant_stages)
+        return (
+            Stage("environment", environment.flow),
+            Stage("control", control.held),
+            Stage("actuators", actuators.flow),
+            Stage("rigid_body", rigid_body.flow),
+        )
     return (
         Stage("environment", environment.flow),
         Stage("sensing", sensing.flow),
@@ -122,6 +130,17 @@ def stages(settings: Settings) -> tuple[Stage, ...]:
         Stage("control", control.flow),
         Stage("actuators", actuators.flow),
         Stage("rigid_body", rigid_body.flow),
+    )
+
+
+def instant_stages(settings: Settings) -> tuple[Stage, ...]:
+    """The stages evaluated at a control instant of the discrete controller (``control.control_instant``):
+    environment -> sensing -> estimation -> control, on the state at the instant."""
+    return (
+        Stage("environment", environment.flow),
+        Stage("sensing", sensing.flow),
+        Stage("estimation", estimation.flow),
+        Stage("control", control.flow),
     )
 
 
@@ -151,7 +170,7 @@ def replace_fn(pipeline: Sequence[Stage], name: str, fn: Callable[[Settings, Sig
 
 
 def vector_field(settings: Settings, law: str | None = None, pipeline: Sequence[Stage] | None = None):
-    """Build ``f(t, y, args) -> (dy, Diagnostics)`` with ``args = (params, noise, wave, phase)``
+    """Build ``f(t, y, args) -> (dy, Diagnostics)`` with ``args = (params, noise, wave, phase[, step])``
     (``noise``: the six () white-noise inputs of the step, ``step_noise`` times ``sqrt(S / dt)``;
     ``wave``: Table 2's phases (3,) rad, or the step's ``seas.SpectralForcing`` under the spectral sea).
 
@@ -163,6 +182,9 @@ def vector_field(settings: Settings, law: str | None = None, pipeline: Sequence[
     controllers' (``control/registry.py``), evaluated on ``measurements(params, y, rel)``.
     Under a single law ``y`` may leave the idle controller's state out (``None``); ``dy`` then does too.
 
+    ``step`` (discrete control only): ``{"held": Held, "applied": the command after the delay line, "rotors0":
+    the rotor speeds at the step's start (n,) rad/s or None, "t0": the step's start, s}``.
+
     ``pipeline``: the stages (default ``stages(settings)``); each adds its named signals, and the slopes
     ``quad_dot``, ``vessel_dot``, ``wind_dot``, ``approach_dot``, ``descent_dot`` make ``dy``.
     """
@@ -170,11 +192,13 @@ def vector_field(settings: Settings, law: str | None = None, pipeline: Sequence[
     pipe = tuple(stages(settings) if pipeline is None else pipeline)
 
     def f(t: Array, y: LoopState, args: tuple) -> tuple[LoopState, Diagnostics]:
-        params, noise, wave, phase = args
+        params, noise, wave, phase, *step = args
         y = to_soa(y)
         false = runtime_false(params)
         s: Signals = {"t": t, "y": y, "params": params, "noise": noise, "wave": wave, "phase": phase,
                       "law": mode, "false": false}
+        if step:  # the discrete loop's step inputs (rollout.integrate_step): held, applied, rotors0, t0
+            s.update(step[0])
         for stage in pipe:
             s = {**s, **stage.fn(settings, s)}
         dy = LoopState(quad=s["quad_dot"], vessel=s["vessel_dot"], wind=s["wind_dot"], approach=s["approach_dot"],

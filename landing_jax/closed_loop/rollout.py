@@ -11,7 +11,10 @@ import jax.numpy as jnp
 from jax import Array
 
 from landing_jax import rng
+from landing_jax.airframe.discrete import delay_init, delay_step
+from landing_jax.airframe.motors import motor_step
 from landing_jax.closed_loop.contact import relative_state, touchdown
+from landing_jax.closed_loop.control import control_instant
 from landing_jax.closed_loop.events import descent_trigger, freeze
 from landing_jax.closed_loop.pipeline import initial_state, vector_field
 from landing_jax.closed_loop.sampling import disperse, draw_wave_phase, sample_keys, step_noise, with_lines
@@ -66,7 +69,38 @@ def sample_start(params: Params, settings: Settings, seed: Array, index: Array) 
         descent_time=jnp.where(phase0 == 1, zero, nan), descent_rel_position=where3(phase0 == 1, rel0, nan3),
         descent_by_timeout=jnp.asarray(False), dwell=zero, quiet=zero, end_time=zero, wave_phase=vec3(wave_phase),
     )
+    if settings.discrete:
+        carry0 = carry0._replace(y=discrete_start(params, settings, ctx, carry0))
     return ctx, carry0
+
+
+def _wave(params: Params, ctx: SampleContext, carry: StepCarry, t: Array, dt: Array) -> Any:
+    """The wave forcing of the step from ``t``: Table 2's phases, or the spectral sea's ``step_forcing``."""
+    return carry.wave_phase if ctx.waves is None else seas.step_forcing(params.lines, ctx.waves, t, dt)
+
+
+def discrete_start(params: Params, settings: Settings, ctx: SampleContext, carry: StepCarry) -> LoopState:
+    """The initial state's discrete-loop parts: the output latched at t = 0 (the controllers' states kept; step
+    0 is a control instant and latches it again, advancing them), the delay line filled with its command (the
+    commands before t = 0), and with rotors their speeds at that command (the motors in steady state)."""
+    y = carry.y
+    dtype = params.quad.mass.dtype
+    t0, dt = jnp.zeros((), dtype), jnp.asarray(settings.dt, dtype)
+    y = control_instant(settings, _instant_law(settings), params, y, t0, _wave(params, ctx, carry, t0, dt),
+                        carry.phase, advance=False)
+    command = y.held.command
+    if settings.delay_steps > 0:
+        y = y._replace(delay=delay_init(command, settings.delay_steps))
+    if settings.actuators == "rotors":
+        motors = params.airframe.motors
+        y = y._replace(rotors=jnp.clip(command, motors.speed_min, motors.speed_max))
+    return y
+
+
+def _instant_law(settings: Settings, law: str | None = None) -> str:
+    """The law evaluated at a control instant: the run's, both selected by phase in a mission."""
+    return law or settings.mode
+
 
 def step_is_active(params: Params, settings: Settings, carry: StepCarry, i: Array) -> Array:
     """() bool: step ``i`` advances the sample (still running and before its time limit)."""
@@ -92,6 +126,8 @@ def integrate_step(params: Params, settings: Settings, ctx: SampleContext, carry
     noise_scale = jnp.sqrt(params.wind.noise_intensity / dt)  # MODEL_NOTES 9
     noise = tuple(noise_scale * n.astype(dtype) for n in step_noise(ctx.noise_key, i, settings.noise_substeps))
     law = law or settings.mode
+    if settings.discrete:
+        return _discrete_step(params, settings, ctx, carry, i, t, dt, noise, law, record)
     # A single law leaves the idle controller's state out of the RK4 step: it is held exactly as the
     # zero slope of "mission" holds it (y + 0 = y), and costs nothing.
     idle = {"rpc": "descent", "rac": "approach"}.get(law)
@@ -102,6 +138,29 @@ def integrate_step(params: Params, settings: Settings, ctx: SampleContext, carry
     if idle is not None:
         y_next = y_next._replace(**{idle: getattr(carry.y, idle)})
     return y_next, diag
+
+
+def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry: StepCarry, i: Array, t: Array,
+                   dt: Array, noise: tuple, law: str, record: bool) -> tuple[LoopState, Any]:
+    """One plant step of the discrete loop (``Settings.discrete``): at a control instant (every
+    ``control_period_steps``-th step, the same for every sample: a ``lax.cond``) the controller latches its
+    output (``control.control_instant``); the held command passes the delay line (``delay_steps`` plant steps,
+    ``airframe.discrete.delay_step``); RK4 integrates the rigid body, the vessel and the wind with it applied
+    (the rotor speeds in closed form inside the step); the rotors advance by their exact lag."""
+    y = carry.y
+    wave = _wave(params, ctx, carry, t, dt)
+    period = settings.control_period_steps
+    y = jax.lax.cond(i % period == 0,
+                     lambda y: control_instant(settings, _instant_law(settings, law), params, y, t, wave, carry.phase),
+                     lambda y: y, y)
+    delay, applied = (y.delay, y.held.command) if settings.delay_steps == 0 else delay_step(y.delay, y.held.command)
+    step = {"held": y.held, "applied": applied, "rotors0": y.rotors, "t0": t}
+    inner = y._replace(approach=None, descent=None, rotors=None, held=None, delay=None)
+    y_next, diag = rk4_step(vector_field(settings, law), t, inner, dt, (params, noise, wave, carry.phase, step),
+                            aux=record)
+    rotors = None if y.rotors is None else motor_step(y.rotors, applied, params.airframe.motors, dt)
+    return y_next._replace(approach=y.approach, descent=y.descent, rotors=rotors, held=y.held, delay=delay), diag
+
 
 def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, y_next: LoopState,
                 diag: Any, record: bool = False, approach_only: bool = False) -> tuple[StepCarry, Any]:
@@ -201,6 +260,8 @@ def rollout_batch(params: Params, settings: Settings, seed: Array, indices: Arra
         return carry.y
 
     def advance(carry, i, active):
+        if settings.discrete:  # the laws run at the control instants only: one RK4 step for the whole batch
+            return finish(settings.mode == "rpc")(carry, i, integrate(settings.mode)(carry, i))
         if settings.mode != "mission":
             return finish(settings.mode == "rpc")(carry, i, integrate(settings.mode)(carry, i))
         need_rpc, need_rac = jnp.any(active & (carry.phase == 0)), jnp.any(active & (carry.phase == 1))

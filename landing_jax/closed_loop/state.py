@@ -12,6 +12,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from landing_jax.airframe.mixer import Mixer
+from landing_jax.airframe.motors import MotorParams
 from landing_jax.control.common import SaturationBounds
 from landing_jax.control.rac import RACGains
 from landing_jax.control.rpc import RPCGains
@@ -68,6 +70,18 @@ class Settings:
     # mission.descent_trigger = "quiescence" in mode "mission": the deck energy index is computed each step
     # (a static flag, so the time and dwell triggers' programs are those without it, bit for bit).
     quiescence: bool = False
+    # The airframe (``vehicle.preset``, landing_jax/airframe/): "ideal" (the paper's instant actuators inside eq.
+    # (9)'s box) or "rotors" (mixer, then each rotor's first-order lag; ``Params.airframe``).
+    actuators: str = "ideal"
+    # The control loop in discrete time (``control.rate_hz``, ``control.latency_s``): plant steps per control
+    # period (0: the laws evaluated continuously inside every RK4 stage, the paper's) and of the delay line.
+    control_period_steps: int = 0
+    delay_steps: int = 0
+
+    @property
+    def discrete(self) -> bool:
+        """The controllers run at a rate, their output held in between (``control_period_steps > 0``)."""
+        return self.control_period_steps > 0
 
 class InitialConditions(NamedTuple):
     """Initial conditions (Section 5.1 for "explicit"); (3,) vectors and () flags/heights.
@@ -129,6 +143,28 @@ class InitialEstimates(NamedTuple):
     force_bound: Array  # () N
     torque_bound: Array  # () N m
 
+class Airframe(NamedTuple):
+    """A rotor vehicle's actuators (``Settings.actuators = "rotors"``): the mixer (the allocation matrix (4, n)
+    from rotor thrusts N to ``[F_total N, tau_x, tau_y, tau_z N m]`` and its pseudo-inverse, the thrust limits)
+    and the motors (speed limits rad/s, spin-up and spin-down time constants s, ``k_f``), landing_jax/airframe/."""
+
+    mixer: Mixer
+    motors: MotorParams
+
+
+class Held(NamedTuple):
+    """The discrete controller's output latched at the last control instant (``Settings.discrete``).
+
+    output: the law's ``registry.ControlOutput`` (its commands and desired attitude, for ``Diagnostics``).
+    command: what goes to the actuators, through the delay line: the wrench ``[F_total, tau_x, tau_y, tau_z]``
+        (4,) N, N m under ideal actuators, or the rotor speed commands (n,) rad/s from the mixer.
+    """
+
+    output: Any
+    command: Array
+    estimates: dict  # the active law's estimates at that instant (``Diagnostics``' mass_est ... torque_bound)
+
+
 class Params(NamedTuple):
     """Every numeric parameter of a run as array leaves (gradients flow through all of them)."""
 
@@ -149,6 +185,7 @@ class Params(NamedTuple):
     controllers: dict
     sea: seas.SeaParams | None = None  # the spectral sea (``Settings.sea_model = "spectrum"``), else None
     lines: seas.Lines | None = None  # its spectral lines, drawn from the master seed (``with_lines``)
+    airframe: Airframe | None = None  # the rotors' mixer and motors (``Settings.actuators = "rotors"``), else None
 
 class LoopState(NamedTuple):
     """The augmented closed-loop state integrated by RK4.
@@ -163,6 +200,12 @@ class LoopState(NamedTuple):
     wind: wind.WindState
     approach: Any  # the approach controller's state (``RPCState`` for the paper's method)
     descent: Any  # the descent controller's state (``RACState`` for the paper's method)
+    rotors: Array | None = None  # (n,) rotor speeds, rad/s (``Settings.actuators = "rotors"``), else None
+    # The discrete controller (``Settings.discrete``): its output latched at the last control instant, and the
+    # commands' delay line (``airframe.discrete.DelayState``, ``Settings.delay_steps > 0``); else None. Neither
+    # is integrated by RK4: the step sets them (rollout.integrate_step).
+    held: Held | None = None
+    delay: Any = None
 
 class Diagnostics(NamedTuple):
     """Quantities reported at each step (inertial frame unless stated; SI units; (3,) arrays in results)."""
@@ -232,6 +275,7 @@ class SampleContext(NamedTuple):
     def params(self, params: Params) -> Params:
         """The sample's parameters: ``params`` with its dispersed plant."""
         return params._replace(quad=self.quad)
+
 
 def to_soa(tree: Any) -> Any:
     """Every (3,) leaf of ``tree`` as a ``Vec3`` (the closed loop's form); wind states become tuples."""
