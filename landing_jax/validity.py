@@ -73,12 +73,24 @@ def _quadratic_roots(b: float, c: float) -> list[complex]:
     return [complex(r) for r in np.roots([1.0, b, c])]
 
 
+def _nominal_plant(config: dict[str, Any]) -> tuple[float, np.ndarray]:
+    """(mass kg, principal inertias (3,) kg m^2) of the nominal plant: ``[quadrotor]``'s for the paper's vehicle,
+    the rotor vehicle's (``airframe.spec.vehicle_spec``) otherwise."""
+    if config.get("vehicle", {}).get("preset", "paper") == "paper":
+        quad = config["quadrotor"]
+        return quad["mass_kg"], np.asarray(quad["inertia_kg_m2"], float)
+    from landing_jax.airframe.spec import vehicle_spec
+
+    vehicle = vehicle_spec(config).vehicle
+    return float(vehicle.mass), np.asarray(vehicle.inertia, float)
+
+
 def _smallest_plant(config: dict[str, Any]) -> tuple[float, float]:
     """(mass kg, smallest principal inertia kg m^2) of the true plant at the low end of ``[dispersion]``:
     the fastest reaching-law modes (k / m, k / I) of both controllers."""
-    quad, dis = config["quadrotor"], config["dispersion"]
-    return (quad["mass_kg"] * (1 - dis["mass_fraction"]),
-            min(quad["inertia_kg_m2"]) * (1 - dis["inertia_fraction"]))
+    dis = config["dispersion"]
+    mass, inertia = _nominal_plant(config)
+    return mass * (1 - dis["mass_fraction"]), float(min(inertia)) * (1 - dis["inertia_fraction"])
 
 
 def rpc_modes(config: dict[str, Any]) -> list[Mode]:
@@ -131,10 +143,11 @@ def registered_modes(name: str, config: dict[str, Any]) -> list[Mode]:
     from landing_jax.control import registry
 
     controller = registry.get(name)
-    quad, dis = config["quadrotor"], config["dispersion"]
+    dis = config["dispersion"]
+    mass, inertia = _nominal_plant(config)
     gains = registry.gains_from_table(controller, config["controller"][name], lambda x: np.asarray(x, float))
-    inertia = np.asarray(quad["inertia_kg_m2"], float) * (1 - dis["inertia_fraction"])
-    rate = float(controller.fastest_mode(gains, inertia, quad["mass_kg"] * (1 - dis["mass_fraction"])))
+    rate = float(controller.fastest_mode(gains, inertia * (1 - dis["inertia_fraction"]),
+                                         mass * (1 - dis["mass_fraction"])))
     return [Mode(f"{name} controller's fastest mode (controller.{name}.*)", complex(-abs(rate)))]
 
 
@@ -152,12 +165,31 @@ def active_controllers(config: dict[str, Any]) -> tuple[str, ...]:
     return tuple(dict.fromkeys(names))
 
 
-def loop_modes(config: dict[str, Any]) -> list[Mode]:
-    """Every linear mode of the closed loop that ``config`` integrates."""
+def controller_modes(config: dict[str, Any]) -> list[Mode]:
+    """The linear modes of the active controllers' loops (the reaching laws through the plant, the surfaces,
+    filters and anti-windup states)."""
     modes = []
     for name in active_controllers(config):
         modes += CONTROLLER_MODES[name](config) if name in CONTROLLER_MODES else registered_modes(name, config)
-    return modes + wind_modes(config)
+    return modes
+
+
+def loop_modes(config: dict[str, Any]) -> list[Mode]:
+    """Every linear mode of the closed loop that ``config`` integrates."""
+    return controller_modes(config) + wind_modes(config)
+
+
+def control_period_s(config: dict[str, Any]) -> float:
+    """The discrete controller's period, s (``control.rate_hz``, 0 = the preset's); 0.0 when it runs
+    continuously inside RK4 (the paper's)."""
+    control = config.get("control", {})
+    preset = config.get("vehicle", {}).get("preset", "paper")
+    if preset == "paper" and not control.get("rate_hz", 0.0):
+        return 0.0
+    from landing_jax.airframe.spec import vehicle_spec
+
+    spec = vehicle_spec(config)
+    return 0.0 if spec.period_steps == 0 else spec.period_steps * config["simulation"]["dt_s"]
 
 
 def n_steps(config: dict[str, Any]) -> int:
@@ -203,11 +235,34 @@ def hard_limits(config: dict[str, Any], record: bool = False, batch: int | None 
     return problems
 
 
+def sampled_amplification(z: complex | np.ndarray) -> np.ndarray:
+    """``|1 + z|``, ``z = lambda T``: a mode ``lambda`` closed through a controller sampled every ``T`` s with its
+    output held (the reaching law's ``x_{k+1} = (1 + lambda T) x_k``), and the forward-Euler update of the
+    controllers' own states over the period (``closed_loop.control.control_instant``)."""
+    return np.abs(1.0 + np.asarray(z))
+
+
 def stability_problems(config: dict[str, Any]) -> list[str]:
-    """The loop modes that ``simulation.dt_s`` puts outside RK4's stability region (one line each)."""
+    """The loop modes that ``simulation.dt_s`` puts outside RK4's stability region (one line each); under a
+    discrete controller, the controllers' modes that its period ``T`` puts outside ``|1 + lambda T| <= 1``."""
     dt = config["simulation"]["dt_s"]
     out = []
-    for mode in loop_modes(config):
+    period = control_period_s(config)
+    if period > 0:
+        rate = 1.0 / period
+        for mode in controller_modes(config):
+            gain = float(sampled_amplification(mode.eigenvalue * period))
+            if gain > 1 + 1e-12:
+                lam = abs(mode.eigenvalue)
+                limit = 2.0 * -mode.eigenvalue.real / lam**2 if mode.eigenvalue.real < 0 else 0.0
+                out.append(
+                    f"config key 'control.rate_hz' ({rate:g} Hz) samples the {mode.name} mode, "
+                    f"|lambda| = {lam:.4g} 1/s, too slowly (|1 + lambda T| = {gain:.3g} > 1); it needs a period "
+                    f"below {limit:.4g} s")
+        modes = wind_modes(config)
+    else:
+        modes = loop_modes(config)
+    for mode in modes:
         gain = abs(rk4_amplification(mode.eigenvalue * dt))
         if gain > 1 + 1e-12:
             out.append(

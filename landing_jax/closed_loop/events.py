@@ -29,6 +29,10 @@ from landing_jax.quiescence import deck_energy_index
 
 
 def _is_diverged(y: LoopState) -> Array:
+    """() bool: the integrated state is not finite, or the drone is past the tilt or depth limit. The discrete
+    controller's latch (``held``: its diagnostics hold NaN for estimates a law does not make) and the delay line
+    are commands, not state: the state they drive shows a failure one step later."""
+    y = y._replace(held=None, delay=None)
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(y)]))
     tilt = jnp.maximum(jnp.abs(y.quad.euler[0]), jnp.abs(y.quad.euler[1]))
     depth = y.quad.position[2] - y.vessel.position[2]
