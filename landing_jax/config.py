@@ -25,12 +25,12 @@ from landing_jax import config_schema as schema
 from landing_jax.config_defaults import _DEFAULT as _DEFAULT
 from landing_jax.config_defaults import CONTROLLER_SETTINGS as CONTROLLER_SETTINGS
 from landing_jax.config_defaults import DEFAULT_SECTIONS as DEFAULT_SECTIONS
-from landing_jax.config_defaults import PAPER_CONTROLLER_TABLES as PAPER_CONTROLLER_TABLES
 from landing_jax.config_defaults import ConfigError as ConfigError
 from landing_jax.config_defaults import _flatten as _flatten
 from landing_jax.config_defaults import default_config as default_config
 from landing_jax.config_defaults import register_controller_table as register_controller_table
 from landing_jax.config_defaults import unregister_controller_table as unregister_controller_table
+from landing_jax.config_schema import PAPER_CONTROLLER_TABLES as PAPER_CONTROLLER_TABLES
 
 try:  # Python >= 3.11
     import tomllib
@@ -63,27 +63,6 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def check_controller_tables(config: Config, explicit: Iterable[str]) -> None:
-    """Refuse a user-given gain of a controller that is not selected (one-line :class:`ConfigError`).
-
-    ``explicit``: the dotted keys the user set. The defaults of unselected tables are not refused, nor is a
-    key that repeats its default (complete files, such as ``tune``'s ``tuned.toml``, list every table), nor
-    the keys of ``PAPER_CONTROLLER_TABLES``.
-    """
-    selected = {config["controller"]["approach"], config["controller"]["descent"]}
-    for key in sorted(explicit):
-        parts = key.split(".")
-        if len(parts) < 3 or parts[0] != "controller" or parts[1] in CONTROLLER_SETTINGS:
-            continue
-        if parts[1] in selected or parts[1] in PAPER_CONTROLLER_TABLES:
-            continue
-        if get(config, key) != get(_DEFAULT, key):  # a complete file repeating the defaults is fine
-            raise ConfigError(
-                f"config key '{key}' sets a gain of controller '{parts[1]}', which is not selected "
-                f"(controller.approach = '{config['controller']['approach']}', controller.descent = "
-                f"'{config['controller']['descent']}')")
-
-
 def _suggest(key: str) -> str:
     leaf = key.rsplit(".", 1)[-1]
     close = [k for k in defaults.DEFAULT_KEYS if k.rsplit(".", 1)[-1] == leaf][:1]  # a misplaced key
@@ -92,15 +71,17 @@ def _suggest(key: str) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
-def _type_name(value: Any) -> str:
+def _type_name(value: Any, detailed: bool = False) -> str:
+    """The TOML type of ``value`` as error messages name it; ``detailed`` (the configuration reference's type
+    column): "integer" apart from "number", and a list's length ("list of 3 numbers")."""
     if isinstance(value, bool):
         return "boolean"
     if isinstance(value, (int, float)):
-        return "number"
+        return "integer" if detailed and isinstance(value, int) else "number"
     if isinstance(value, str):
         return "string"
     if isinstance(value, list):
-        return "list"
+        return f"list of {len(value)} numbers" if detailed else "list"
     if isinstance(value, Mapping):
         return "table"
     return type(value).__name__
@@ -210,7 +191,8 @@ def load_config(
             overrides); with the file's and the overrides' keys they decide whether an explicit
             ``wind.steady`` / ``wind.sigma`` conflicts with ``wind.condition``.
         check_reads: refuse a key of the file (whose value differs from the default) or of
-            ``overrides`` that no active model reads (:func:`check_reads`); a study checks its
+            ``overrides`` that no active model reads (:func:`check_reads_of`: a gain of a controller that is
+            not selected among them); a study checks its
             scenarios together instead (``montecarlo.study.load_study``).
 
     Returns:
@@ -232,7 +214,6 @@ def load_config(
         user |= set(_flatten(update))
     apply_wind_condition(config, explicit)
     validate(config)
-    check_controller_tables(config, explicit)
     if check_reads:
         check_reads_of(config, user)
     return config

@@ -53,9 +53,6 @@ DEFAULT_KEYS = tuple(_flatten(_DEFAULT))
 DEFAULT_SECTIONS = tuple(_DEFAULT)
 # Tables of [controller] that are not a controller's gains.
 CONTROLLER_SETTINGS = ("approach", "descent", "estimates")
-# The paper's tables: the paper configurations set them, and [controller.rpc]'s set point is every
-# controller's; a user-given key of theirs is accepted whatever controllers are selected.
-PAPER_CONTROLLER_TABLES = ("rpc", "rac")
 
 
 def register_controller_table(name: str, defaults: Mapping[str, Any]) -> None:

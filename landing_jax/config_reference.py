@@ -15,20 +15,6 @@ from landing_jax import config as cfg
 from landing_jax import config_schema as schema
 
 
-def _type_name(value: Any) -> str:
-    if isinstance(value, bool):
-        return "boolean"
-    if isinstance(value, int):
-        return "integer"
-    if isinstance(value, float):
-        return "number"
-    if isinstance(value, str):
-        return "string"
-    if isinstance(value, list):
-        return f"list of {len(value)} numbers"
-    return type(value).__name__  # pragma: no cover
-
-
 def _value_text(value: Any) -> str:
     return json.dumps(value) if not isinstance(value, float) else repr(value)
 
@@ -58,7 +44,7 @@ def entries() -> list[dict[str, Any]]:
             read = f"the {' and '.join(readers)} command{'s' if len(readers) > 1 else ''}"
         if schema.read_by_verdict(key):
             read = "the landing verdict (after the run)"
-        out.append({"key": key, "type": _type_name(default), "default": default,
+        out.append({"key": key, "type": cfg._type_name(default, detailed=True), "default": default,
                     "unit": schema.unit(key, comments.get(key, "")),
                     "range": schema.range_text(schema.range_of(key, table)),
                     "read_when": read, "meaning": _meaning(key, comments)})

@@ -116,6 +116,10 @@ READ_WHEN: dict[str, Condition] = {
 
 # Every controller's set point lives in [controller.rpc]; the RPC's other keys are its gains.
 SHARED_CONTROLLER_KEYS = ("controller.rpc.position_setpoint_m", "controller.rpc.yaw_setpoint_rad")
+# The paper's tables: the paper configurations set them, and [controller.rpc]'s set point is every
+# controller's; a key of theirs that no phase reads is explained by its read condition, not as a gain of a
+# controller that is not selected (``unread_reason``).
+PAPER_CONTROLLER_TABLES = ("rpc", "rac")
 
 # Keys read by commands, not by the model: (the commands, what reads it).
 COMMAND_KEYS: dict[str, tuple[str, ...]] = {
@@ -169,10 +173,30 @@ def condition_text(condition: Condition) -> str:
     return ", or ".join(" and ".join(c.text() for c in clause) for clause in _alternatives(condition))
 
 
+def unselected_controller(key: str, flat: Mapping[str, Any]) -> str | None:
+    """The controller whose gain table holds ``key`` when neither ``controller.approach`` nor
+    ``controller.descent`` names it (the paper's tables aside), else None."""
+    if controller_condition(key) is None:
+        return None
+    name = key.split(".")[1]
+    if name in PAPER_CONTROLLER_TABLES or name in (flat["controller.approach"], flat["controller.descent"]):
+        return None
+    return name
+
+
 def unread_reason(key: str, flat: Mapping[str, Any]) -> str | None:
-    """Why ``key`` is not read under ``flat`` (one line naming the model that would read it), or None."""
+    """Why ``key`` is not read under ``flat`` (one line naming the model that would read it), or None.
+
+    A gain of a controller that is not selected says so, with the selection; any other key names its read
+    condition and the values here that break it.
+    """
     if is_read(key, flat):
         return None
+    name = unselected_controller(key, flat)
+    if name is not None:
+        return (f"config key '{key}' sets a gain of controller '{name}', which is not selected "
+                f"(controller.approach = '{flat['controller.approach']}', controller.descent = "
+                f"'{flat['controller.descent']}')")
     condition = condition_of(key)
     failed = sorted({c.key for clause in _alternatives(condition) for c in clause if not c.holds(flat)})
     here = ", ".join(f"{k} = {_show(flat[k])}" for k in failed)

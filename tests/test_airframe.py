@@ -279,6 +279,12 @@ def _hexa() -> VehicleParams:
     )
 
 
+@pytest.fixture(scope="module")
+def iris_mixer():
+    """The Iris preset's mixer (a NamedTuple of arrays: shared by the tests that only read it)."""
+    return make_mixer(vehicle_preset("iris"))
+
+
 @pytest.mark.parametrize("vehicle", [vehicle_preset("iris"), _quad_x(0.2, 0.05, 2.0), _hexa()], ids=str)
 def test_allocation_times_its_inverse_is_the_identity(vehicle):
     mixer = make_mixer(vehicle)
@@ -297,12 +303,11 @@ def test_hover_rotor_speed_is_sqrt_mg_over_n_kf():
     np.testing.assert_allclose(motor_step(speed, speed, motor_params(iris), 0.01), speed, rtol=1e-15)
 
 
-def test_mixer_inside_the_limits_is_the_inverse():
-    mixer = make_mixer(vehicle_preset("iris"))
+def test_mixer_inside_the_limits_is_the_inverse(iris_mixer):
     wrench = jnp.array([15.0, 0.3, -0.2, 0.05])
-    thrusts = allocate(mixer, wrench)
-    np.testing.assert_allclose(thrusts, mixer.inverse @ wrench, rtol=1e-12)
-    np.testing.assert_allclose(wrench_from_thrusts(mixer, thrusts), wrench, rtol=1e-12, atol=1e-14)
+    thrusts = allocate(iris_mixer, wrench)
+    np.testing.assert_allclose(thrusts, iris_mixer.inverse @ wrench, rtol=1e-12)
+    np.testing.assert_allclose(wrench_from_thrusts(iris_mixer, thrusts), wrench, rtol=1e-12, atol=1e-14)
 
 
 def test_mixer_priority_hand_worked():
@@ -355,17 +360,16 @@ def _lexicographic_reference(allocation: np.ndarray, low: np.ndarray, high: np.n
     return np.r_[thrust, roll_pitch, yaw], scale
 
 
-def test_mixer_priority_against_linear_programming():
-    mixer = make_mixer(vehicle_preset("iris"))
+def test_mixer_priority_against_linear_programming(iris_mixer):
     rng = np.random.default_rng(23)
     commands = np.c_[rng.uniform(0.0, 32.0, 60), rng.uniform(-3.0, 3.0, (60, 2)), rng.uniform(-1.5, 1.5, 60)]
-    thrusts = np.asarray(jax.jit(jax.vmap(lambda w: allocate(mixer, w)))(jnp.asarray(commands)))
-    low, high = np.asarray(mixer.thrust_min), np.asarray(mixer.thrust_max)
+    thrusts = np.asarray(jax.jit(jax.vmap(lambda w: allocate(iris_mixer, w)))(jnp.asarray(commands)))
+    low, high = np.asarray(iris_mixer.thrust_min), np.asarray(iris_mixer.thrust_max)
     assert np.all(thrusts >= low - 1e-12) and np.all(thrusts <= high + 1e-12)
-    achieved = thrusts @ np.asarray(mixer.allocation).T
+    achieved = thrusts @ np.asarray(iris_mixer.allocation).T
     kinds = set()
     for command, got in zip(commands, achieved):
-        expected, scale = _lexicographic_reference(np.asarray(mixer.allocation), low, high, command)
+        expected, scale = _lexicographic_reference(np.asarray(iris_mixer.allocation), low, high, command)
         np.testing.assert_allclose(got, expected, atol=1e-7, err_msg=str(command))
         kept = np.isclose(got, command, atol=1e-9)
         # never a lower priority kept while a higher one is given up: roll/pitch > thrust > yaw
@@ -505,14 +509,14 @@ def test_delay_line_returns_the_command_of_d_steps_ago():
     assert outs == [0.0, 0.0, 0.0, 3.0, 3.0, 3.0, 6.0]
 
 
-def test_gradients_flow_through_mixer_and_motors():
+def test_gradients_flow_through_mixer_and_motors(iris_mixer):
     """Inside the limits d(achieved wrench)/d(command) is the identity; at a saturated command the Jacobian is
     finite; the exact motor step's derivative in its time constant equals a central finite difference."""
-    mixer = make_mixer(vehicle_preset("iris"))
-    achieved = jax.jit(jax.jacfwd(lambda w: wrench_from_thrusts(mixer, allocate(mixer, w))))
+    achieved = jax.jit(jax.jacfwd(lambda w: wrench_from_thrusts(iris_mixer, allocate(iris_mixer, w))))
     np.testing.assert_allclose(achieved(jnp.array([15.0, 0.3, -0.2, 0.05])), np.eye(4), atol=1e-12)
     assert np.all(np.isfinite(achieved(jnp.array([27.0, 2.0, -1.5, 1.0]))))
-    speed_jacobian = jax.jacfwd(lambda w: rotor_speed_command(mixer, allocate(mixer, w)))(jnp.array([15.0, 0, 0, 0.0]))
+    speed = jax.jacfwd(lambda w: rotor_speed_command(iris_mixer, allocate(iris_mixer, w)))
+    speed_jacobian = speed(jnp.array([15.0, 0, 0, 0.0]))
     assert np.all(np.isfinite(speed_jacobian))
 
     def after(tau):

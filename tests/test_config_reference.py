@@ -217,8 +217,10 @@ def test_no_key_is_a_silent_no_op(bases, numpy_build):
                 checked_read += 1
             else:
                 reason = schema.unread_reason(key, flat)
-                assert reason and "acts only under" in reason and "\n" not in reason
-                with pytest.raises(cfg.ConfigError, match="acts only under"):
+                # a gain of a controller that neither phase selects says so; any other key names its condition
+                wording = ("which is not selected" if schema.unselected_controller(key, flat) else "acts only under")
+                assert reason and wording in reason and "\n" not in reason
+                with pytest.raises(cfg.ConfigError, match=wording):
                     cfg.check_reads_of(changed, [key])
                 if not _masked(key):
                     assert _same(numpy_build(changed), reference), \
@@ -233,6 +235,13 @@ def test_no_key_is_a_silent_no_op(bases, numpy_build):
     (["controller.rac.k5=6", 'simulation.mode="rpc"'], 'controller.descent = "rac"'),
     (["wind.sigma=0", "wind.airspeed_mps=3"], "acts only under wind.sigma > 0"),
     (["initial.quad_position_m=[1, 1, 1]"], 'initial.start = "explicit"'),
+    # a baseline's gain while neither phase selects it; the paper's tables keep their read condition
+    (["controller.pid.kp_rate=20"], "config key 'controller.pid.kp_rate' sets a gain of controller 'pid', which is "
+                                    "not selected (controller.approach = 'rpc', controller.descent = 'rac')"),
+    (["controller.approach=pid", "controller.rpc.k1=2"], 'acts only under controller.approach = "rpc"'),
+    # selected, but for a phase that does not fly: its read condition
+    (["controller.descent=pid", 'simulation.mode="rpc"', "controller.pid.kp_rate=20"],
+     'acts only under controller.approach = "pid" and simulation.mode != "rac", or controller.descent = "pid"'),
 ])
 def test_unread_overrides_are_refused_with_the_model_that_reads_them(overrides, message):
     with pytest.raises(cfg.ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
@@ -260,6 +269,13 @@ def test_study_base_key_needs_one_reading_scenario(tmp_path):
         load_study(path)
     path.write_text('[[scenarios]]\nname = "a"\noverrides = { "vessel.wave_heading_deg" = 90.0 }\n')
     with pytest.raises(cfg.ConfigError, match="scenario 'a'.*wave_heading_deg"):
+        load_study(path)
+    # a base gain of a controller: read when one scenario selects the controller, refused when none does
+    path.write_text('[controller.pid]\nkp_rate = 20.0\n\n[[scenarios]]\nname = "a"\noverrides = {}\n\n[[scenarios]]\n'
+                    'name = "b"\noverrides = { "controller.descent" = "pid" }\n')
+    load_study(path)
+    path.write_text('[controller.pid]\nkp_rate = 20.0\n\n[[scenarios]]\nname = "a"\noverrides = {}\n')
+    with pytest.raises(cfg.ConfigError, match="'controller.pid.kp_rate' sets a gain of controller 'pid', which is not"):
         load_study(path)
 
 

@@ -155,7 +155,7 @@ def check_array_parameters(base: cfg.Config, axes: Sequence[Axis]) -> None:
                                       f"the {what} and would need another compiled program")
         if schema.read_by_verdict(axis.key) or len(inputs) < 2:
             continue
-        inputs = [_engine_inputs(c) for c in inputs]  # after the static checks: building converts on the device
+        inputs = [_engine_inputs(c) for c in inputs]  # after the static checks, which refuse what cannot build
         if all(_same_inputs(inputs[0], other) for other in inputs[1:]):
             shown = ", ".join(_format_value(v) for v in axis.values)
             raise cfg.ConfigError(f"axis '{axis.key}': its values {shown} give the engine the same parameters, so "
@@ -163,13 +163,13 @@ def check_array_parameters(base: cfg.Config, axes: Sequence[Axis]) -> None:
 
 
 def _engine_inputs(config: cfg.Config) -> list:
-    """The engine's parameter leaves of ``config`` as NumPy arrays (built, not traced or compiled)."""
+    """The engine's parameter leaves of ``config`` as NumPy arrays of the run's dtype (built on the host, not
+    traced, compiled or transferred)."""
     import jax
 
     from landing_jax.closed_loop import build
 
-    params, _ = build(config)
-    return [np.asarray(x) for x in jax.tree_util.tree_leaves(params)]
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(build(config, host=True)[0])]
 
 
 def _same_inputs(a: list, b: list) -> bool:
