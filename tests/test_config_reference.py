@@ -38,9 +38,6 @@ BASES = {
 NOT_ENGINE = {
     "simulation.seed": "the sample keys (rng: master seed and sample index)",
     "sweep.samples": "the sweep and envelope commands", "sweep.chunk_size": "the sweep and envelope commands",
-    # issue 23: airframe.spec.vehicle_spec reads them (tests/test_vehicle_config.py) until the loop's build does
-    **{k: "airframe.spec.vehicle_spec (VehicleSpec)" for k in cfg.DEFAULT_KEYS
-       if k.startswith(("vehicle.", "control."))},
 }
 
 # Keys whose parameter leaf is built whatever the condition, but which the loop does not use when the condition
@@ -57,11 +54,6 @@ MASKED = {
     "wind.": "sigma = 0 multiplies the turbulence filters' input and output",
     "options.wave_amplitude": "Table 2's zeta is unused under the spectral sea",
     "options.centre_wave_displacement": "read only inside the zero_mean_rates branch (initial_state)",
-    # issue 23: a rotor preset's VehicleSpec replaces them (its mass, inertia and rotor-derived bounds) once the
-    # loop's build reads the spec; until then the build still receives them
-    "quadrotor.mass_kg": "VehicleSpec.vehicle.mass under a rotor preset",
-    "quadrotor.inertia_kg_m2": "VehicleSpec.vehicle.inertia under a rotor preset",
-    "saturation.": "VehicleSpec's rotor-derived bounds under a rotor preset",
 }
 
 

@@ -4,16 +4,17 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 from jax import Array
 
+from landing_jax.airframe.mixer import allocate, rotor_speed_command
 from landing_jax.closed_loop import actuators, control, environment, estimation, rigid_body, sensing
 from landing_jax.closed_loop.parameters import controller_gains
 from landing_jax.closed_loop.sensing import measurements
-from landing_jax.closed_loop.state import Diagnostics, LoopState, Params, Settings, to_soa
+from landing_jax.closed_loop.state import Diagnostics, Held, LoopState, Params, Settings, to_soa
 from landing_jax.closed_loop.xla import materialize, runtime_false
 from landing_jax.control import registry
 from landing_jax.physics import seas, wind
@@ -221,3 +222,36 @@ def vector_field(settings: Settings, law: str | None = None, pipeline: Sequence[
         return materialize(dy, false), diag
 
     return f
+
+
+def control_instant(settings: Settings, law: str, params: Params, y: LoopState, t: Array, wave: Any, phase: Array,
+                    advance: bool = True) -> LoopState:
+    """The discrete controller at a control instant ``t`` (s): the stages up to control (``pipeline.instant``)
+    on the state ``y``, the output latched into ``y.held``, and the controllers' states advanced over the control
+    period ``T`` by forward Euler, ``x_c <- x_c + T f_c(x_c, measurement)`` (as a flight computer runs the laws;
+    ``advance=False`` keeps them, for the initial latch).
+
+    ``y.held.command``: the wrench ``[F_total, tau_x, tau_y, tau_z]`` (4,) N, N m under ideal actuators; with
+    rotors, the mixer's rotor speed commands (n,) rad/s (``airframe.mixer.allocate``: PX4's priority, roll and
+    pitch kept, then thrust, yaw given up).
+    """
+    false = runtime_false(params)
+    s = {"t": t, "y": y, "params": params, "noise": None, "wave": wave, "phase": phase, "law": law, "false": false}
+    for stage in instant_stages(settings):
+        s = {**s, **stage.fn(settings, s)}
+    out = s["command"]
+    wrench = jnp.stack([out.thrust, out.torque.x, out.torque.y, out.torque.z])
+    if settings.actuators == "rotors":
+        mixer = params.airframe.mixer
+        command = rotor_speed_command(mixer, allocate(mixer, wrench))
+    else:
+        command = wrench
+    y = y._replace(held=Held(out, command, s["estimates"]))
+    if advance:
+        period = jnp.asarray(settings.control_period_steps * settings.dt, t.dtype)
+        step = lambda x, dx: x + period * dx  # noqa: E731
+        if s["approach_dot"] is not None and y.approach is not None:
+            y = y._replace(approach=jax.tree_util.tree_map(step, y.approach, s["approach_dot"]))
+        if s["descent_dot"] is not None and y.descent is not None:
+            y = y._replace(descent=jax.tree_util.tree_map(step, y.descent, s["descent_dot"]))
+    return y

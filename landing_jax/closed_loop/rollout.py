@@ -14,9 +14,8 @@ from landing_jax import rng
 from landing_jax.airframe.discrete import delay_init, delay_step
 from landing_jax.airframe.motors import motor_step
 from landing_jax.closed_loop.contact import relative_state, touchdown
-from landing_jax.closed_loop.control import control_instant
 from landing_jax.closed_loop.events import descent_trigger, freeze
-from landing_jax.closed_loop.pipeline import initial_state, vector_field
+from landing_jax.closed_loop.pipeline import control_instant, initial_state, vector_field
 from landing_jax.closed_loop.sampling import disperse, draw_wave_phase, sample_keys, step_noise, with_lines
 from landing_jax.closed_loop.state import (
     RUNNING,
