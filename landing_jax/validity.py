@@ -85,6 +85,15 @@ def _nominal_plant(config: dict[str, Any]) -> tuple[float, np.ndarray]:
     return float(vehicle.mass), np.asarray(vehicle.inertia, float)
 
 
+def _plant_names(config: dict[str, Any]) -> tuple[str, str]:
+    """The names of the plant's mass and inertia in mode names: the ``[quadrotor]`` keys for the paper's vehicle,
+    the preset's otherwise."""
+    preset = config.get("vehicle", {}).get("preset", "paper")
+    if preset == "paper":
+        return "quadrotor.mass_kg", "quadrotor.inertia_kg_m2"
+    return f"the {preset}'s mass", f"the {preset}'s inertia"
+
+
 def _smallest_plant(config: dict[str, Any]) -> tuple[float, float]:
     """(mass kg, smallest principal inertia kg m^2) of the true plant at the low end of ``[dispersion]``:
     the fastest reaching-law modes (k / m, k / I) of both controllers."""
@@ -96,11 +105,12 @@ def _smallest_plant(config: dict[str, Any]) -> tuple[float, float]:
 def rpc_modes(config: dict[str, Any]) -> list[Mode]:
     """Linear modes of the RPC loop (Section 4.1) with the true plant's smallest mass and inertia."""
     g, (mass, inertia) = config["controller"]["rpc"], _smallest_plant(config)
+    m_name, i_name = _plant_names(config)
     modes = [
         Mode("RPC position surface (controller.rpc.k1)", -g["k1"]),
-        Mode("RPC position reaching law (controller.rpc.k2 / quadrotor.mass_kg)", -g["k2"] / mass),
+        Mode(f"RPC position reaching law (controller.rpc.k2 / {m_name})", -g["k2"] / mass),
         Mode("RPC attitude surface (controller.rpc.k3)", -g["k3"]),
-        Mode("RPC attitude reaching law (controller.rpc.k4 / quadrotor.inertia_kg_m2)", -g["k4"] / inertia),
+        Mode(f"RPC attitude reaching law (controller.rpc.k4 / {i_name})", -g["k4"] / inertia),
         Mode("RPC anti-windup (16) (controller.rpc.kc2)", -g["kc2"]),
         Mode("RPC anti-windup (28) (controller.rpc.kc4)", -g["kc4"]),
     ]
@@ -113,11 +123,12 @@ def rpc_modes(config: dict[str, Any]) -> list[Mode]:
 def rac_modes(config: dict[str, Any]) -> list[Mode]:
     """Linear modes of the RAC loop (Section 4.2) with the true plant's smallest mass and inertia."""
     g, (mass, inertia) = config["controller"]["rac"], _smallest_plant(config)
+    m_name, i_name = _plant_names(config)
     return [
         Mode("RAC altitude surface (controller.rac.k5)", -g["k5"]),
-        Mode("RAC altitude reaching law (controller.rac.k6 / quadrotor.mass_kg)", -g["k6"] / mass),
+        Mode(f"RAC altitude reaching law (controller.rac.k6 / {m_name})", -g["k6"] / mass),
         Mode("RAC attitude surface (controller.rac.k7)", -g["k7"]),
-        Mode("RAC attitude reaching law (controller.rac.k8 / quadrotor.inertia_kg_m2)", -g["k8"] / inertia),
+        Mode(f"RAC attitude reaching law (controller.rac.k8 / {i_name})", -g["k8"] / inertia),
         Mode("RAC anti-windup (41) (controller.rac.kc6)", -g["kc6"]),
         Mode("RAC anti-windup (47) (controller.rac.kc8)", -g["kc8"]),
     ]

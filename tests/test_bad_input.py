@@ -222,10 +222,16 @@ CASES = [
     ("vehicle-rate-needs-step", ["simulate", "--set", 'vehicle.preset="iris"'],
      "config key 'control.rate_hz' (400 Hz, the iris preset's) needs a control period 1/rate_hz = 0.0025 s that "
      "is a whole number of plant steps, but simulation.dt_s = 0.02 s does not divide it: set simulation.dt_s"),
-    ("vehicle-latency-steps", ["simulate", "--set", "control.latency_s=0.03"],
+    ("vehicle-latency-steps", ["simulate", "--set", "control.rate_hz=50", "--set", "control.latency_s=0.03"],
      "config key 'control.latency_s' (0.03 s) is not a whole number of plant steps simulation.dt_s = 0.02 s"),
-    ("vehicle-latency-horizon", ["simulate", "--set", "control.latency_s=4"],
+    ("vehicle-latency-horizon", ["simulate", "--set", "control.rate_hz=50", "--set", "control.latency_s=4"],
      "config key 'control.latency_s' (4 s) is beyond the horizon simulation.duration_s = 3 s"),
+    ("vehicle-latency-continuous", ["simulate", "--set", "control.latency_s=0.04"],
+     "config key 'control.latency_s' (0.04 s) delays the commands of a discrete controller, but the controller runs "
+     "continuously (the paper's): set control.rate_hz too"),
+    ("vehicle-paper-gains-on-iris", ["simulate", "--set", 'vehicle.preset="iris"', "--set", "simulation.dt_s=0.0025"],
+     "config key 'control.rate_hz' (400 Hz) samples the RAC attitude reaching law (controller.rac.k8 / the iris's "
+     "inertia) mode, |lambda| = 1202 1/s, too slowly"),
     ("vehicle-x-without-arm", ["simulate", "--set", 'vehicle.preset="iris"', "--set", "simulation.dt_s=0.0025",
                                "--set", 'vehicle.layout="x"'],
      "config key 'vehicle.arm_length_m' must be positive under vehicle.layout = \"x\"; got 0.0"),
