@@ -109,7 +109,7 @@ nav:
       - Controllers: model/controllers.md
       - Integration and the closed loop: model/integration.md
       - Missions and safe landings: model/landing.md
-      - "Airframe building blocks (not yet in the loop)": model/airframe.md
+      - "Airframe: rotors, motors, mixer, control rate": model/airframe.md
       - Errata: model/errata.md
       - Citations: model/citations.md
   - Studies:
