@@ -108,6 +108,8 @@ READ_WHEN: dict[str, Condition] = {
     "quadrotor.inertia_kg_m2": (PAPER_VEHICLE,),
     **{f"saturation.{k}": (PAPER_VEHICLE,) for k in ("thrust_min_N", "thrust_max_N", "torque_max_N_m")},
     "vehicle.layout": (ROTOR_VEHICLE,),
+    # the delay line sits behind the discrete controller's hold: a rotor preset's rate, or control.rate_hz
+    "control.latency_s": ((ROTOR_VEHICLE,), (When("control.rate_hz", (0.0,), ">"),)),
     "vehicle.arm_length_m": (ROTOR_VEHICLE, When("vehicle.layout", ("x", "+"))),
     **{f"vehicle.{k}": (ROTOR_VEHICLE,) for k in ("mass_kg", "inertia_kg_m2", "thrust_coefficient_N_s2_per_rad2",
                                                    "moment_coefficient_m", "speed_idle_radps", "speed_max_radps",

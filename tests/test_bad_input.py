@@ -227,8 +227,8 @@ CASES = [
     ("vehicle-latency-horizon", ["simulate", "--set", "control.rate_hz=50", "--set", "control.latency_s=4"],
      "config key 'control.latency_s' (4 s) is beyond the horizon simulation.duration_s = 3 s"),
     ("vehicle-latency-continuous", ["simulate", "--set", "control.latency_s=0.04"],
-     "config key 'control.latency_s' (0.04 s) delays the commands of a discrete controller, but the controller runs "
-     "continuously (the paper's): set control.rate_hz too"),
+     "config key 'control.latency_s' acts only under vehicle.preset != \"paper\", or control.rate_hz > 0 (here "
+     "control.rate_hz = 0.0, vehicle.preset = \"paper\"), so it would change nothing"),
     ("vehicle-paper-gains-on-iris", ["simulate", "--set", 'vehicle.preset="iris"', "--set", "simulation.dt_s=0.0025"],
      "config key 'control.rate_hz' (400 Hz) samples the RAC attitude reaching law (controller.rac.k8 / the iris's "
      "inertia) mode, |lambda| = 1202 1/s, too slowly"),

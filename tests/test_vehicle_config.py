@@ -129,7 +129,6 @@ def test_overrides_replace_the_preset_values():
     (["control.rate_hz=300"], "control.rate_hz", "simulation.dt_s = 0.02 s does not divide it"),
     (["control.rate_hz=-1"], "control.rate_hz", "must be non-negative"),
     (["control.rate_hz=50", "control.latency_s=0.03"], "control.latency_s", "not a whole number of plant steps"),
-    (["control.latency_s=0.04"], "control.latency_s", "the controller runs continuously"),
     (["control.rate_hz=50", "control.latency_s=4"], "control.latency_s", "beyond the horizon"),
     ([*IRIS, "vehicle.moment_coefficient_m=1e-30"], "vehicle.moment_coefficient_m", "rank 3 < 4"),
     ([*IRIS, 'vehicle.layout="x"'], "vehicle.arm_length_m", "must be positive"),

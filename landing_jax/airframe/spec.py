@@ -248,9 +248,6 @@ def _control(config: dict[str, Any], preset: str) -> tuple[float, float, int, in
                         f"that is a whole number of plant steps, but simulation.dt_s = {dt:g} s does not divide it: "
                         f"set simulation.dt_s = {period:g} (or {period:g}/k for a whole k) or control.rate_hz = "
                         f"{1.0 / dt:g}/k Hz") from None
-    if latency > 0 and period_steps == 0:
-        raise _fail("control.latency_s", f"({latency:g} s) delays the commands of a discrete controller, but the "
-                    "controller runs continuously (the paper's): set control.rate_hz too")
     if latency > horizon:
         raise _fail("control.latency_s", f"({latency:g} s) is beyond the horizon simulation.duration_s = {horizon:g} s")
     try:

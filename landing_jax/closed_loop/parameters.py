@@ -119,7 +119,8 @@ def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
         deck_offset=tuple(float(c) for c in ves["deck_offset_m"]),
         quiescence=sim["mode"] == "mission" and mis["descent_trigger"] == "quiescence",
         actuators="ideal" if spec.ideal else "rotors",
-        control_period_steps=spec.period_steps, delay_steps=spec.delay_steps,
+        # the delay line sits behind the hold: a continuous controller has none (control.latency_s unread there)
+        control_period_steps=spec.period_steps, delay_steps=spec.delay_steps if spec.period_steps else 0,
     )
     return params, settings
 
