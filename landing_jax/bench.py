@@ -14,6 +14,15 @@ samples 0..B-1, the same gains and physics for every implementation).
   sample is still running at the limit and ``rollout_batch`` integrates exactly ``steps`` steps for every
   sample. Each record checks this (``full_horizon``: every sample ``no_touchdown`` with ``end_time`` at the
   limit).
+* ``jax``, ``series="preset"``: the same scenario on the realistic airframe, ``preset="iris"`` (PX4's Iris:
+  rotors with first-order motor lag, PX4's mixer, the discrete controller at 400 Hz with zero-order hold;
+  ``IRIS_OVERRIDES``), plant step ``dt_s`` = 2.5 ms against the paper's 20 ms, float32, at the batch and number of
+  steps of the paper's batch-2048 record (``horizon_s`` is then 8x shorter). The multirate scheme
+  (``closed_loop/actuators.py``): the rotor speeds exact in closed form inside each RK4 step (command held), the
+  rigid body by RK4, the controllers' states by forward Euler at the control instants (here every plant step).
+  Reported beside the paper record (``scaling()["preset"]``): trajectory-steps/s (plant steps, so the cost per
+  plant step relative to the paper's) and ``sim_s_per_wall_s`` (simulated seconds of all samples per wall
+  second, which accounts for the 8x smaller step), compile time apart.
 * ``numpy``: ``landing_jax/baselines/numpy_loop.py``, the same loop vectorised over the batch (batch axis last), fixed
   horizon, every step integrated for every sample; its noise is drawn with the engine's functions, one block
   of steps at a time outside the timed region (``setup_s``).
@@ -29,6 +38,7 @@ samples 0..B-1, the same gains and physics for every implementation).
 
 Every measurement runs in a fresh subprocess, so its peak RSS (``ru_maxrss``) is its own. Rates:
 ``traj_steps_per_s = samples * steps_taken / run_s`` (one step = one ``dt`` of one sample), and
+``sim_s_per_wall_s = traj_steps_per_s * dt_s`` (simulated seconds per wall second, summed over the samples),
 ``missions_per_s = traj_steps_per_s / mission_steps``: whole missions of ``mission_steps = 30 s / dt`` steps (the
 scenario's 30 s time limit, every sample integrated to it, as ``rollout`` does). One engine record per run also
 flies the real mission (``rollout_batch``, stopping when every sample of the batch has landed) and reports
@@ -52,6 +62,16 @@ SCENARIO = "mission_w1_ss2"
 BLOCK = 100  # rollout_batch's block of steps
 SEED = 0
 RECORD_PREFIX = "BENCH_RECORD "
+
+# The realistic preset (``series="preset"`` record): PX4's Iris (rotors with first-order motor lag, PX4's mixer),
+# the discrete controller at the preset's 400 Hz, plant step 2.5 ms. The paper's attitude reaching gains k4, k8
+# are scaled by the inertia ratio (the paper's are refused by the rate check at 400 Hz), the controllers' initial
+# estimates are near the Iris, and the steady wind is off: the paper's steady wind is 0.5 N m on every torque
+# axis too, more than the Iris's yaw authority (~0.4 N m with roll and pitch held), and with it the RPC approach
+# spins up in yaw and diverges after ~3 s. With these every sample of mission_w1_ss2 flies the approach and lands.
+IRIS_OVERRIDES = ('vehicle.preset="iris"', "simulation.dt_s=0.0025", "control.rate_hz=0.0",
+                  "controller.rpc.k4=2.2", "controller.rac.k8=0.8", "controller.estimates.mass_kg=1.6",
+                  "controller.estimates.inertia_kg_m2=[0.03, 0.03, 0.06]", "wind.steady=0.0")
 
 
 class BenchError(RuntimeError):
@@ -118,6 +138,9 @@ def plan(quick: bool, dt: float | None = None, mission_steps: int | None = None)
     # the spectral sea (target: 64 components within 25 % of Table 2's rate), next to the Table 2 batch-2048 record
     specs.append(dict(impl="jax", dtype="float32", batch=horizon_batch, steps=max_steps, series="sea",
                       sea="spectrum", components=64, repeats=repeats, mission=False))
+    # the realistic preset (Iris, 2.5 ms plant step, 400 Hz control), at the batch and steps of the record above
+    specs.append(dict(impl="jax", dtype="float32", batch=horizon_batch, steps=max_steps, series="preset",
+                      preset="iris", repeats=repeats, mission=False))
     for steps in horizons:
         if steps != max_steps:
             specs.append(dict(impl="jax", dtype="float32", batch=horizon_batch, steps=steps, series="horizon",
@@ -144,11 +167,15 @@ def plan(quick: bool, dt: float | None = None, mission_steps: int | None = None)
 # One measurement (in the child process).
 
 
-def _model(dtype: str, sea: str | None = None, components: int = 64):
+def _model(dtype: str, sea: str | None = None, components: int = 64, preset: str | None = None):
     from landing_jax.montecarlo import engine
     from landing_jax.montecarlo.study import load_study
 
     extra = [f'vessel.sea_model="{sea}"', f"vessel.wave_components={components}"] if sea else []
+    if preset == "iris":
+        extra += list(IRIS_OVERRIDES)
+    elif preset not in (None, "paper"):
+        raise ValueError(f"bench: unknown preset {preset!r} (paper, iris)")
     study = load_study(None, [f'simulation.dtype="{dtype}"', *extra])
     scenario = next(s for s in study.scenarios if s.name == SCENARIO)
     return engine.scenario_model(scenario, mode="mission")
@@ -209,7 +236,7 @@ def _measure_jax(spec: dict) -> dict:
     from landing_jax.closed_loop import LANDED, RUNNING
     from landing_jax.montecarlo import engine
 
-    params, settings = _model(spec["dtype"], spec.get("sea"), spec.get("components", 64))
+    params, settings = _model(spec["dtype"], spec.get("sea"), spec.get("components", 64), spec.get("preset"))
     dt, batch, steps = settings.dt, spec["batch"], spec["steps"]
     fixed = _with_time_limit(params, steps * dt)
     idx = np.arange(batch, dtype=np.int32)
@@ -224,7 +251,9 @@ def _measure_jax(spec: dict) -> dict:
     full = bool(np.all(status == RUNNING) and np.allclose(end, steps * dt, rtol=0, atol=0.25 * dt))
     rec = dict(compile_s=compile_s, run_s=min(times), run_s_all=times, steps_taken=steps, full_horizon=full,
                device_kind=jax.devices()[0].device_kind, platform=jax.default_backend(),
-               device_count=len(jax.local_devices()), mission_steps=settings.n_steps, dt_s=settings.dt)
+               device_count=len(jax.local_devices()), mission_steps=settings.n_steps, dt_s=settings.dt,
+               actuators=settings.actuators,
+               control_rate_hz=1.0 / (settings.control_period_steps * settings.dt) if settings.discrete else None)
     if spec.get("mission"):  # the real mission: until every sample of the batch has landed (or 30 s)
         real = _with_time_limit(params, settings.n_steps * dt)
         t0 = time.perf_counter()
@@ -348,9 +377,10 @@ def measure_here(spec: dict) -> dict:
     samples = spec.get("samples", spec["batch"])
     rate = samples * rec["steps_taken"] / rec["run_s"]
     record = dict(impl=spec["impl"], dtype=spec["dtype"], batch=spec["batch"], samples=samples,
-                  sea=spec.get("sea", "table2"), steps=spec["steps"], horizon_s=spec["steps"] * rec["dt_s"],
-                  series=spec["series"],
-                  traj_steps_per_s=rate, missions_per_s=rate / rec["mission_steps"])
+                  sea=spec.get("sea", "table2"), preset=spec.get("preset", "paper"), steps=spec["steps"],
+                  horizon_s=spec["steps"] * rec["dt_s"], series=spec["series"],
+                  traj_steps_per_s=rate, missions_per_s=rate / rec["mission_steps"],
+                  sim_s_per_wall_s=rate * rec["dt_s"])
     record.update(rec)
     final = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     before = _MEMORY.get("before_run_mb", final)
@@ -413,7 +443,8 @@ def missing_requirements(impls) -> dict[str, list[str]]:
 
 def _label(spec: dict) -> str:
     sea = f" {spec['sea']} sea, {spec.get('components', 64)} components" if spec.get("sea") else ""
-    return f"{spec['impl']} {spec['dtype']} batch {spec['batch']} x {spec['steps']} steps{sea}"
+    preset = f" preset {spec['preset']}" if spec.get("preset", "paper") != "paper" else ""
+    return f"{spec['impl']} {spec['dtype']} batch {spec['batch']} x {spec['steps']} steps{sea}{preset}"
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -447,7 +478,8 @@ def _linear_fit(x, y) -> dict | None:
 def scaling(records: list[dict]) -> dict:
     """Horizon and batch scaling of the engine, best rates of each implementation, and speed ratios."""
     out: dict[str, Any] = {}
-    jax32 = [r for r in records if r["impl"] == "jax" and r["dtype"] == "float32" and r["series"] != "sea"]
+    jax32 = [r for r in records if r["impl"] == "jax" and r["dtype"] == "float32"
+             and r["series"] not in ("sea", "preset")]
     batches = {r["batch"] for r in records if r["series"] == "horizon"}
     if batches:
         b = batches.pop()
@@ -478,7 +510,7 @@ def scaling(records: list[dict]) -> dict:
             loglog_slope_batch_ge_1024=_slope([b for b, _ in big], [p for _, p in big]) if len(big) > 1 else None)
     best = {}
     for r in records:
-        if r["series"] == "sea":  # the spectral-sea record is compared with Table 2 below, not ranked
+        if r["series"] in ("sea", "preset"):  # compared with their paper record below, not ranked
             continue
         key = f"{r['impl']}_{r['dtype']}"
         if key not in best or r["traj_steps_per_s"] > best[key]["traj_steps_per_s"]:
@@ -509,6 +541,25 @@ def scaling(records: list[dict]) -> dict:
             if j:
                 ratios[f"jax_{r['dtype']}_over_numba_batch_{r['batch']}"] = (j["traj_steps_per_s"]
                                                                            / r["traj_steps_per_s"])
+    out["preset"] = []
+    for r in records:  # the realistic preset against the paper record of the same batch and steps
+        if r["series"] != "preset":
+            continue
+        j = next((x for x in jax32 if x["batch"] == r["batch"] and x["steps"] == r["steps"]
+                  and x["series"] == "batch"), None)
+        entry = dict(preset=r.get("preset"), dtype=r["dtype"], batch=r["batch"], steps=r["steps"], dt_s=r["dt_s"],
+                     control_rate_hz=r.get("control_rate_hz"), traj_steps_per_s=r["traj_steps_per_s"],
+                     sim_s_per_wall_s=r.get("sim_s_per_wall_s", r["traj_steps_per_s"] * r["dt_s"]),
+                     compile_s=r["compile_s"], run_s=r["run_s"], full_horizon=r.get("full_horizon"))
+        if j:
+            paper_sim = j.get("sim_s_per_wall_s", j["traj_steps_per_s"] * j["dt_s"])
+            entry.update(paper_dt_s=j["dt_s"], paper_traj_steps_per_s=j["traj_steps_per_s"],
+                         paper_sim_s_per_wall_s=paper_sim, paper_compile_s=j["compile_s"], paper_run_s=j["run_s"],
+                         cost_per_plant_step_over_paper=j["traj_steps_per_s"] / r["traj_steps_per_s"],
+                         sim_s_per_wall_s_over_paper=entry["sim_s_per_wall_s"] / paper_sim)
+            ratios[f"{r.get('preset')}_over_paper_traj_steps_batch_{r['batch']}"] = (r["traj_steps_per_s"]
+                                                                                   / j["traj_steps_per_s"])
+        out["preset"].append(entry)
     out["ratios"] = ratios
     mission = [r for r in records if r.get("mission_measured")]
     if mission:
@@ -518,13 +569,16 @@ def scaling(records: list[dict]) -> dict:
 
 def format_table(records: list[dict]) -> str:
     """A plain-text table of the records."""
-    head = (f"{'impl':8s} {'dtype':8s} {'batch':>6s} {'samples':>7s} {'steps':>6s} {'traj-steps/s':>13s} "
+    head = (f"{'impl':8s} {'dtype':8s} {'preset':6s} {'dt ms':>5s} {'batch':>6s} {'samples':>7s} {'steps':>6s} "
+            f"{'traj-steps/s':>13s} {'sim s/s':>9s} "
             f"{'missions/s':>11s} {'compile s':>9s} {'run s':>8s} {'peak RSS MB':>11s} {'run RSS MB':>10s} "
             f"{'series':8s} full")
     lines = [head, "-" * len(head)]
     for r in records:
-        lines.append(f"{r['impl']:8s} {r['dtype']:8s} {r['batch']:6d} {r['samples']:7d} {r['steps']:6d} "
-                     f"{r['traj_steps_per_s']:13.4g} {r['missions_per_s']:11.4g} {r['compile_s']:9.2f} "
+        sim = r.get("sim_s_per_wall_s", r["traj_steps_per_s"] * r.get("dt_s", float("nan")))
+        lines.append(f"{r['impl']:8s} {r['dtype']:8s} {r.get('preset', 'paper'):6s} {1e3 * r.get('dt_s', 0.0):5.3g} "
+                     f"{r['batch']:6d} {r['samples']:7d} {r['steps']:6d} "
+                     f"{r['traj_steps_per_s']:13.4g} {sim:9.4g} {r['missions_per_s']:11.4g} {r['compile_s']:9.2f} "
                      f"{r['run_s']:8.3f} {r['peak_rss_mb']:11.0f} {_mb(r.get('run_peak_rss_mb')):>10s} "
                      f"{r['series']:8s} "
                      f"{'yes' if r['full_horizon'] else 'NO'}")
@@ -560,6 +614,17 @@ def format_scaling(s: dict) -> str:
                      f"({v['missions_per_s']:.3g} missions/s)")
     for key, v in s.get("ratios", {}).items():
         lines.append(f"{key}: {v:.3g}x")
+    for p in s.get("preset", []):
+        rate = f", {p['control_rate_hz']:g} Hz control" if p.get("control_rate_hz") else ""
+        line = (f"preset {p['preset']} (engine {p['dtype']}, batch {p['batch']} x {p['steps']} steps, plant step "
+                f"{1e3 * p['dt_s']:g} ms{rate}): {p['traj_steps_per_s']:.4g} traj-steps/s, "
+                f"{p['sim_s_per_wall_s']:.4g} simulated s per wall s, compile {p['compile_s']:.1f} s")
+        if "paper_traj_steps_per_s" in p:
+            line += (f"; paper ({1e3 * p['paper_dt_s']:g} ms): {p['paper_traj_steps_per_s']:.4g} traj-steps/s, "
+                     f"{p['paper_sim_s_per_wall_s']:.4g} simulated s per wall s, compile {p['paper_compile_s']:.1f} s; "
+                     f"cost per plant step {p['cost_per_plant_step_over_paper']:.3g}x the paper's, simulated time "
+                     f"per wall s {p['sim_s_per_wall_s_over_paper']:.3g}x")
+        lines.append(line)
     m = s.get("mission_measured")
     if m:
         lines.append(f"real mission (engine float32, batch {m['batch']}): {m['run_s']:.2f} s, "
@@ -590,8 +655,8 @@ def plot(records: list[dict], summary: dict, out_dir: Path, figure_format: str =
               ("diffrax", "float32"): ("C4", "D", "none"), ("numba", "float32"): ("C6", "P", "-."),
               ("numba", "float64"): ("C7", "X", "-."), ("scipy", "float64"): ("C5", "*", "none")}
     for (impl, dtype), (color, marker, line) in styles.items():
-        rows = sorted((r for r in records if r["impl"] == impl and r["dtype"] == dtype and r["series"] != "horizon"),
-                      key=lambda r: r["batch"])
+        rows = sorted((r for r in records if r["impl"] == impl and r["dtype"] == dtype
+                       and r["series"] not in ("horizon", "preset")), key=lambda r: r["batch"])
         if not rows:
             continue
         x, y = [r["batch"] for r in rows], [r["traj_steps_per_s"] for r in rows]
@@ -601,6 +666,10 @@ def plot(records: list[dict], summary: dict, out_dir: Path, figure_format: str =
         ax.plot(x, y, color=color, marker=marker, linestyle=line, label=label)
         if impl in ("numpy", "scipy"):
             ax.axhline(max(y), color=color, linestyle="--", linewidth=0.8, alpha=0.7)
+    for r in records:
+        if r["series"] == "preset":
+            ax.plot([r["batch"]], [r["traj_steps_per_s"]], color="C8", marker="h", linestyle="none",
+                    label=f"engine, {r.get('preset')} preset (dt {1e3 * r['dt_s']:g} ms), {r['dtype']}")
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     ax.set_xlabel("batch size (samples integrated together)")

@@ -70,3 +70,28 @@ def test_bench_plan_and_scaling_analysis():
     assert s["horizon"]["loglog_slope_run_s"] == pytest.approx(1.0)
     assert s["horizon"]["peak_rss_max_over_min"] == pytest.approx(1.0)
     assert s["horizon"]["linear_fit"]["r2"] == pytest.approx(1.0)
+
+
+def test_bench_plan_has_an_iris_record_beside_a_paper_record():
+    """One realistic-preset record per plan, at the batch and steps of a paper float32 batch record."""
+    for quick in (True, False):
+        specs = bench.plan(quick=quick)
+        iris = [s for s in specs if s.get("preset") == "iris"]
+        assert len(iris) == 1 and iris[0]["series"] == "preset" and iris[0]["dtype"] == "float32"
+        assert any(s["impl"] == "jax" and s["series"] == "batch" and s["dtype"] == "float32" and not s.get("preset")
+                   and (s["batch"], s["steps"]) == (iris[0]["batch"], iris[0]["steps"]) for s in specs)
+    assert "vehicle.preset=\"iris\"" in bench.IRIS_OVERRIDES and "simulation.dt_s=0.0025" in bench.IRIS_OVERRIDES
+    # The analysis: the preset record is compared with its paper record, not ranked nor in the horizon series.
+    base = dict(impl="jax", dtype="float32", batch=2048, samples=2048, steps=400, peak_rss_mb=600.0, compile_s=10.0,
+                run_s_all=[0.4], full_horizon=True, missions_per_s=1.0)
+    paper = dict(base, series="batch", preset="paper", dt_s=0.02, run_s=0.4, traj_steps_per_s=2048 * 400 / 0.4,
+                 sim_s_per_wall_s=2048 * 400 / 0.4 * 0.02)
+    iris = dict(base, series="preset", preset="iris", dt_s=0.0025, run_s=0.8, traj_steps_per_s=2048 * 400 / 0.8,
+                sim_s_per_wall_s=2048 * 400 / 0.8 * 0.0025, control_rate_hz=400.0, compile_s=30.0)
+    s = bench.scaling([paper, iris])
+    assert s["best"]["jax_float32"]["traj_steps_per_s"] == paper["traj_steps_per_s"]
+    (p,) = s["preset"]
+    assert p["cost_per_plant_step_over_paper"] == pytest.approx(2.0)
+    assert p["sim_s_per_wall_s_over_paper"] == pytest.approx(1 / 16)
+    assert s["ratios"]["iris_over_paper_traj_steps_batch_2048"] == pytest.approx(0.5)
+    assert "preset iris" in bench.format_scaling(s) and "iris" in bench.format_table([paper, iris])
