@@ -118,6 +118,7 @@ nav:
       - Sea states: studies/sea-states.md
       - Operating envelope: studies/envelope.md
       - Controllers: studies/controllers.md
+      - Controllers on the Iris: studies/controllers-iris.md
       - Sensitivity: studies/sensitivity.md
       - Tuning: studies/tuning.md
   - Performance: performance.md
