@@ -144,7 +144,8 @@ def stop_at_first_chunk(command: list[str], out: Path, env: dict[str, str], sig:
 
 # Two markers. ``slow``: the tests that start other processes or a cluster and check what a single process
 # cannot (Ray clusters, jax.distributed processes, forced host devices, subprocess sweeps stopped by a signal,
-# the command's compilation cache across runs) and the float64 device-chunking check; the default run leaves
+# the command's compilation cache across runs), the float64 device-chunking check and four convergence and
+# equivalence studies; the default run leaves
 # them out (``-m "not slow"`` in pyproject's addopts) and CI runs them as a second step (``-m slow``). The
 # modules test_kill_resume, test_multihost and test_sharding and the cache check in test_guard_rails carry
 # the marker themselves. ``heavy``: the modules and tests whose fixtures compile whole studies or
@@ -153,13 +154,17 @@ def stop_at_first_chunk(command: list[str], out: Path, env: dict[str, str], sig:
 SLOW_TESTS = {
     "test_ray_sweep_with_a_killed_worker_equals_the_local_sweep", "test_ray_envelope_equals_the_local_envelope",
     "test_float64_chunked_shard_equals_the_whole_shard_bit_for_bit",
+    # convergence and equivalence studies (each compiles 2-3 programs of its own; CI's second step runs them)
+    "test_touchdown_time_converges_against_fine_step_reference",
+    "test_study_sensitivities_equal_the_sensitivity_command",
+    "test_a_fast_sampled_controller_converges_to_the_continuous_one", "test_gradients_flow_through_the_realistic_loop",
 }
 HEAVY_MODULES = {
     "test_studies", "test_reproduce", "test_ray_sweep", "test_sensitivity", "test_controllers", "test_envelope",
     "test_quiescence", "test_dataset", "test_reliability",
 }
 HEAVY_TESTS = {
-    "test_fast_rollout_matches_differentiable_rollout", "test_touchdown_time_converges_against_fine_step_reference",
+    "test_fast_rollout_matches_differentiable_rollout",
     "test_batch_level_controller_choice_is_invisible_bitwise", "test_wdae_holds_disturbance_bounds_at_zero",
     "test_scan_equals_step_by_step_loop", "test_mission_switches_to_rac_then_lands",
     "test_a_step_outside_the_stability_region_is_refused_or_marked", "test_the_wheel_installs_the_package_only",

@@ -90,7 +90,6 @@ def test_the_rotors_lag_their_commands_exactly(iris_run):
     np.testing.assert_allclose(w1, target + (w0 - target) * np.exp(-settings.dt / tau), rtol=1e-5, atol=1e-3)
 
 
-@pytest.mark.heavy
 def test_a_fast_sampled_controller_converges_to_the_continuous_one():
     """The RAC descent on the paper's vehicle: the touchdown point of the controller sampled at 100 and 400 Hz
     (held output, forward-Euler controller states) against the continuous one at the same 2.5 ms plant step;
@@ -107,7 +106,6 @@ def test_a_fast_sampled_controller_converges_to_the_continuous_one():
     assert err[400.0] < 5e-3, err
 
 
-@pytest.mark.heavy
 def test_gradients_flow_through_the_realistic_loop():
     """d(mean squared landing radius)/d(controller.rac.k6) on the Iris (rotors, 400 Hz hold, 5 ms latency), reverse
     mode through the whole rollout, against Ridders' extrapolated central differences, float64."""
