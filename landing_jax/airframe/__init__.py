@@ -10,8 +10,11 @@ One concept per module:
 - :mod:`~landing_jax.airframe.spec`: ``[vehicle]`` and ``[control]`` resolved into a :class:`VehicleSpec`
   (:func:`vehicle_spec`, called by ``config.validate``).
 
-Every function is pure and acts on one sample (vmap at the driver). Nothing here is wired into
-``closed_loop.py`` yet (the configuration is: ``spec.py``): docs/model/airframe.md says what remains.
+Every function is pure and acts on one sample (vmap at the driver). The loop's stages use them
+(``landing_jax/closed_loop/``: ``parameters.build`` reads ``vehicle_spec``, the actuators stage the motors and
+the mixer's matrix, ``pipeline.control_instant`` the mixer, ``rollout`` ``motor_step`` and the delay line). The loop
+latches the controller at its instants with a batch-uniform ``lax.cond`` on the step index, which is what
+``hold_step`` does per sample; ``hold_step`` serves the hold's frequency-domain check in tests/test_airframe.py.
 
 Frames and units: the body frame is the project's (``physics/quadrotor.py``): x forward, y left, z up, thrust
 along +z body; SI units throughout (kg, m, s, rad, N, N m).
