@@ -105,6 +105,19 @@ def wind_rms(dt: float, seeds: int = 256, t_burn: float = 30.0, t_end: float = 9
     return np.sqrt(np.asarray(jax.jit(jax.vmap(one))(keys)).mean(0))
 
 
+def compare(stats: dict, reference: dict, keep: tuple[str, ...]) -> tuple[dict, float]:
+    """Per scenario: r50 and r95 (m) at a step and at its reference step, their differences, and the entries
+    ``keep`` of the step's statistics; and the largest difference over the scenarios (m)."""
+    rows, worst = {}, 0.0
+    for name, s in stats.items():
+        r = reference[name]
+        d50, d95 = abs(s["r50"] - r["r50"]), abs(s["r95"] - r["r95"])
+        worst = max(worst, d50, d95)
+        rows[name] = {"r50": s["r50"], "r50_ref": r["r50"], "d_r50_m": d50, "r95": s["r95"], "r95_ref": r["r95"],
+                      "d_r95_m": d95, **{k: s[k] for k in keep}}
+    return rows, worst
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=256)
@@ -124,13 +137,7 @@ def main() -> None:
     for dt in CANDIDATES:
         ref = dt / 4
         row = {"dt_s": dt, "reference_dt_s": ref, "scenarios": {}}
-        worst_r = 0.0
-        for name, s in stats[dt].items():
-            r = stats[ref][name]
-            d50, d95 = abs(s["r50"] - r["r50"]), abs(s["r95"] - r["r95"])
-            worst_r = max(worst_r, d50, d95)
-            row["scenarios"][name] = {"r50": s["r50"], "r50_ref": r["r50"], "d_r50_m": d50, "r95": s["r95"],
-                                      "r95_ref": r["r95"], "d_r95_m": d95, "landed": s["landed"]}
+        row["scenarios"], worst_r = compare(stats[dt], stats[ref], ("landed",))
         rel = np.abs(rms[dt] / rms[ref] - 1)
         row.update({"max_d_r_m": worst_r, "wind_rms_per_sigma": rms[dt].tolist(),
                     "wind_rms_ref_per_sigma": rms[ref].tolist(), "max_wind_rms_rel_change": float(rel.max()),
@@ -162,15 +169,8 @@ def main_iris(args) -> None:
     for dt in IRIS_CANDIDATES:
         row = {"dt_s": dt, "reference_dt_s": ref, "control_period_steps": int(round(1 / IRIS_CONTROL_HZ / dt)),
                "wall_s": walls[dt], "scenarios": {}}
-        worst_r = 0.0
-        for name, s in stats[dt].items():
-            r = stats[ref][name]
-            d50, d95 = abs(s["r50"] - r["r50"]), abs(s["r95"] - r["r95"])
-            worst_r = max(worst_r, d50, d95)
-            row["scenarios"][name] = {"r50": s["r50"], "r50_ref": r["r50"], "d_r50_m": d50, "r95": s["r95"],
-                                      "r95_ref": r["r95"], "d_r95_m": d95, "landed": s["landed"],
-                                      "diverged": s["diverged"], "mean_xy": s["mean_xy"],
-                                      "touchdown_time_median": s["touchdown_time_median"]}
+        row["scenarios"], worst_r = compare(stats[dt], stats[ref],
+                                            ("landed", "diverged", "mean_xy", "touchdown_time_median"))
         row.update({"max_d_r_m": worst_r, "acceptable": bool(worst_r < R_TOL_M)})
         rows.append(row)
         print(f"dt {1e3 * dt:.4f} ms: max |d r50|, |d r95| = {1000 * worst_r:.3f} mm against {1e3 * ref:g} ms; "

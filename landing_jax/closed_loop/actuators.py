@@ -15,20 +15,10 @@
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-from jax import Array
-
-from landing_jax.airframe.motors import MotorParams
+from landing_jax.airframe.mixer import wrench_from_thrusts
+from landing_jax.airframe.motors import motor_step, rotor_thrust
 from landing_jax.closed_loop.state import Settings
 from landing_jax.physics.rotations import Vec3
-
-
-def rotor_speeds(speed0: Array, command: Array, motors: MotorParams, elapsed: Array) -> Array:
-    """(n,) rotor speeds (rad/s) ``elapsed`` s after ``speed0`` (n,) with ``command`` (n,) rad/s held (exact lag,
-    the command clipped to the speed limits; ``airframe.motors.motor_step`` at ``elapsed = dt``)."""
-    target = jnp.clip(command, motors.speed_min, motors.speed_max)
-    tau = jnp.where(target > speed0, motors.time_constant_up, motors.time_constant_down)
-    return target + (speed0 - target) * jnp.exp(-elapsed / tau)
 
 
 def flow(settings: Settings, s: dict) -> dict:
@@ -36,9 +26,10 @@ def flow(settings: Settings, s: dict) -> dict:
     with rotors also ``rotor_thrust`` ((n,) N)."""
     if settings.actuators == "rotors":
         airframe = s["params"].airframe
-        speeds = rotor_speeds(s["rotors0"], s["applied"], airframe.motors, s["t"] - s["t0"])
-        thrusts = airframe.motors.thrust_coefficient * speeds * speeds
-        wrench = airframe.mixer.allocation @ thrusts
+        # the lag's closed form at the stage time: motor_step over the time elapsed since the step's start
+        speeds = motor_step(s["rotors0"], s["applied"], airframe.motors, s["t"] - s["t0"])
+        thrusts = rotor_thrust(speeds, airframe.motors)
+        wrench = wrench_from_thrusts(airframe.mixer, thrusts)
         return {"thrust": wrench[0], "torque": Vec3(wrench[1], wrench[2], wrench[3]), "rotor_thrust": thrusts}
     if settings.discrete:
         w = s["applied"]

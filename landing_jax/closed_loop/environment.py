@@ -18,8 +18,8 @@ from landing_jax.physics.vessel import nominal_acceleration, vessel_derivative
 def flow(settings: Settings, s: dict) -> dict:
     """Outputs: ``trig`` (the attitudes' sines and cosines), ``v_bar``/``om_bar`` (the vessel's nominal
     accelerations, eq. (3)), ``rel`` (``physics.relative.RelativeMotion``, inertial frame, m, m/s, rad),
-    ``force_dist`` (N) and ``torque_dist`` (N m), the wind's on the drone (body frame), and the slopes
-    ``vessel_dot`` and ``wind_dot``."""
+    ``force_dist`` (N) and ``torque_dist`` (N m), the wind's on the drone (body frame). The environment's
+    slopes are ``slopes``, which the rigid-body stage evaluates after the drone's."""
     t, y, params, false = s["t"], s["y"], s["params"], s["false"]
     # computed once per stage, then read by every consumer (see materialize)
     trig = materialize((euler_trig(y.quad.euler), euler_trig(y.vessel.euler)), false)

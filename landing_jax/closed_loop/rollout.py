@@ -85,8 +85,8 @@ def discrete_start(params: Params, settings: Settings, ctx: SampleContext, carry
     y = carry.y
     dtype = params.quad.mass.dtype
     t0, dt = jnp.zeros((), dtype), jnp.asarray(settings.dt, dtype)
-    y = control_instant(settings, _instant_law(settings), params, y, t0, _wave(params, ctx, carry, t0, dt),
-                        carry.phase, advance=False)
+    y = control_instant(settings, settings.mode, params, y, t0, _wave(params, ctx, carry, t0, dt), carry.phase,
+                        advance=False)
     command = y.held.command
     if settings.delay_steps > 0:
         y = y._replace(delay=delay_init(command, settings.delay_steps))
@@ -94,11 +94,6 @@ def discrete_start(params: Params, settings: Settings, ctx: SampleContext, carry
         motors = params.airframe.motors
         y = y._replace(rotors=jnp.clip(command, motors.speed_min, motors.speed_max))
     return y
-
-
-def _instant_law(settings: Settings, law: str | None = None) -> str:
-    """The law evaluated at a control instant: the run's, both selected by phase in a mission."""
-    return law or settings.mode
 
 
 def step_is_active(params: Params, settings: Settings, carry: StepCarry, i: Array) -> Array:
@@ -131,7 +126,7 @@ def integrate_step(params: Params, settings: Settings, ctx: SampleContext, carry
     # zero slope of "mission" holds it (y + 0 = y), and costs nothing.
     idle = {"rpc": "descent", "rac": "approach"}.get(law)
     y = carry.y if idle is None else carry.y._replace(**{idle: None})
-    wave = carry.wave_phase if ctx.waves is None else seas.step_forcing(params.lines, ctx.waves, t, dt)
+    wave = _wave(params, ctx, carry, t, dt)
     y_next, diag = rk4_step(vector_field(settings, law), t, y, dt, (params, noise, wave, carry.phase),
                             aux=record)
     if idle is not None:
@@ -150,7 +145,7 @@ def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry
     wave = _wave(params, ctx, carry, t, dt)
     period = settings.control_period_steps
     y = jax.lax.cond(i % period == 0,
-                     lambda y: control_instant(settings, _instant_law(settings, law), params, y, t, wave, carry.phase),
+                     lambda y: control_instant(settings, law, params, y, t, wave, carry.phase),
                      lambda y: y, y)
     delay, applied = (y.delay, y.held.command) if settings.delay_steps == 0 else delay_step(y.delay, y.held.command)
     step = {"held": y.held, "applied": applied, "rotors0": y.rotors, "t0": t}
