@@ -170,6 +170,7 @@ SLOW_TESTS = {
     # the MRU read by the quiescence trigger in the loop (tests/test_mru.py: one compiled RTK mission, three runs)
     "test_the_mru_history_is_the_true_history_delayed_and_the_trigger_reads_it",
     "test_the_trigger_on_the_mru_never_reads_the_future",
+    "test_dry_run_writes_a_cpu_record",  # benchmarks/gpu.py --dry: a bench subprocess compiling the paper record
 }
 HEAVY_MODULES = {
     "test_studies", "test_reproduce", "test_ray_sweep", "test_sensitivity", "test_controllers", "test_envelope",
