@@ -170,6 +170,12 @@ SLOW_TESTS = {
     # the MRU read by the quiescence trigger in the loop (tests/test_mru.py: one compiled RTK mission, three runs)
     "test_the_mru_history_is_the_true_history_delayed_and_the_trigger_reads_it",
     "test_the_trigger_on_the_mru_never_reads_the_future",
+    # the attitude estimator (tests/test_attitude.py: one 65-sample 2 s scan shared by three tests, one gradient
+    # program; ~35 s loaded) and the Iris loop on the estimated attitude (tests/test_attitude_loop.py)
+    "test_noise_free_estimate_equals_the_truth", "test_attitude_nees_over_seeds_stays_in_its_chi_square_band",
+    "test_gyro_bias_estimate_converges_toward_the_turn_on_bias",
+    "test_gradients_through_the_estimator_are_finite_and_match_finite_differences",
+    "test_the_loop_flies_on_the_estimated_attitude",
 }
 HEAVY_MODULES = {
     "test_studies", "test_reproduce", "test_ray_sweep", "test_sensitivity", "test_controllers", "test_envelope",
