@@ -54,6 +54,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "touchdown.model": ("crossing", "contact"),  # docs/model/contact.md
     "touchdown.thrust_policy": ("ramp", "cut"),
     "sensing.preset": ("perfect", "rtk", "gnss", "vision"),  # sensors.spec.PRESETS
+    "sensing.attitude": ("true", "estimated"),  # sensors.spec.ATTITUDE_MODES
 }
 
 SEA_STATES = tuple(range(1, 9))

@@ -155,6 +155,8 @@ READ_WHEN: dict[str, Condition] = {
         "marker_rate_hz", "marker_delay_s", "marker_noise_m", "marker_noise_per_range", "marker_fov_half_angle_deg",
         "marker_dropout_fraction", "mru_delay_s", "mru_angle_noise_rad", "mru_heave_rate_noise_mps",
         "mru_heave_noise_m", "mru_rate_noise_radps")},
+    "sensing.attitude": (SENSORS,),
+    "sensing.heading_noise_rad": (SENSORS, When("sensing.attitude", ("estimated",))),
 }
 
 # Every controller's set point lives in [controller.rpc]; the RPC's other keys are its gains.
@@ -348,6 +350,7 @@ def ranges(choices: Mapping[str, Sequence[str]]) -> dict[str, Range | str]:
         out[f"sensing.{key}"] = "0 or below simulation.duration_s"
     out["sensing.marker_fov_half_angle_deg"] = (0.0, True, 90.0, True)
     out["sensing.marker_dropout_fraction"] = (0.0, True, 1.0, False)
+    out["sensing.heading_noise_rad"] = nonneg
     for key in ("quadrotor.inertia_kg_m2", "vessel.inertia", "wind.length_scale_m",
                 "controller.estimates.inertia_kg_m2"):
         out[key] = "every entry > 0"

@@ -123,14 +123,24 @@ def estimate_records(est: Any, settings: Settings, n: int) -> dict[str, np.ndarr
     the relative position m and velocity m/s (inertial frame, of the drone against the deck point), the
     accelerometer bias m/s^2 (body frame), each with its standard deviation (``*_std_*``); the sensors' true
     biases (``accel_bias_m_per_s2``, ``gyro_bias_radps``) and the MRU reading the drone has at the start of the
-    step (``mru_*``: ``prediction.CHANNELS``, after the link's delay)."""
+    step (``mru_*``: ``prediction.CHANNELS``, after the link's delay). Under ``sensing.attitude = "estimated"`` also
+    the attitude estimator's ZYX Euler angles ``estimate_roll_rad``, ``estimate_pitch_rad``, ``estimate_yaw_rad``
+    (rad) with their ``*_std_rad`` and its gyro bias estimate ``estimate_gyro_bias_radps`` (body, rad/s)."""
     out = np.asarray(est.output)
     aux = np.asarray(est.aux)
     mru = np.asarray(est.mru)[:, 0]
     steps = np.arange(n) * settings.record_every
     period = settings.control_period_steps
     instant = np.where(steps > 0, ((steps - 1) // period) * period, 0)
+    if est.attitude is not None:
+        a, x = np.asarray(est.attitude.out), np.asarray(est.attitude.x)
+        extra = {f"estimate_{name}_rad": a[:, c] for c, name in enumerate(("roll", "pitch", "yaw"))}
+        extra.update({f"estimate_{name}_std_rad": a[:, 3 + c] for c, name in enumerate(("roll", "pitch", "yaw"))})
+        extra["estimate_gyro_bias_radps"] = x[:, 4:7]
+    else:
+        extra = {}
     return {
+        **extra,
         "estimate_time_s": instant * settings.dt,
         "estimate_relative_position_m": out[:, 0:3], "estimate_relative_velocity_mps": out[:, 3:6],
         "estimate_accel_bias_m_per_s2": out[:, 6:9],

@@ -62,7 +62,8 @@ def _run(key, eta0, omega, b0, dtheta0, sigma0, noise, n, live=1.0):
         out = (e, P, att.euler_estimate(q, P, 0.0)[:3], att.rotation_to_euler(R_true))
         return (q, b, P, q_true, b_next, omega_meas), out
 
-    omega_meas0 = omega + b0 + live * noise.gyro_noise / jnp.sqrt(T) * jax.random.normal(jax.random.fold_in(key, 10**6), (3,))
+    n0 = jax.random.normal(jax.random.fold_in(key, 10**6), (3,))
+    omega_meas0 = omega + b0 + live * noise.gyro_noise / jnp.sqrt(T) * n0
     carry = (q0, jnp.zeros(3), P0, q_true0, b0, omega_meas0)
     return jax.lax.scan(body, carry, jnp.arange(1, n + 1))[1]
 
@@ -171,14 +172,16 @@ def test_gradients_through_the_estimator_are_finite_and_match_finite_differences
 
 
 def test_gravity_fix_is_gated_and_inflated_under_acceleration():
-    """(A4) inflates the gravity fix's variance by ((| |f| - g | - 3 sigma) / g)^2 beyond its 3-sigma dead zone; outside 0.9 g < |f| < 1.1 g the fix is not
-    fused (estimate and covariance unchanged)."""
+    """(A4) inflates the gravity fix's variance by ((| |f| - g | - 3 sigma) / g)^2 beyond its 3-sigma dead zone;
+    outside 0.9 g < |f| < 1.1 g the fix is not fused (estimate and covariance unchanged)."""
     q, b, P = att.euler_to_quat(jnp.asarray([0.1, 0.0, 0.0])), jnp.zeros(3), jnp.eye(6) * 1e-4
     f_level = jnp.asarray([0.0, 0.0, G])
     base = float(att.gravity_noise(f_level, T, NOISE))
     assert base == pytest.approx(ACCEL_ND**2 / T / G**2, rel=1e-12)
-    assert float(att.gravity_noise(1.05 * f_level, T, NOISE)) == pytest.approx(base + ((0.05 * G - 3 * ACCEL_ND / np.sqrt(T)) / G) ** 2, rel=1e-10)
-    assert float(att.gravity_noise(f_level * (1 + ACCEL_ND / np.sqrt(T) / G), T, NOISE)) == pytest.approx(base, rel=1e-12)
+    white = ACCEL_ND / np.sqrt(T)
+    want = base + ((0.05 * G - 3 * white) / G) ** 2
+    assert float(att.gravity_noise(1.05 * f_level, T, NOISE)) == pytest.approx(want, rel=1e-10)
+    assert float(att.gravity_noise(f_level * (1 + white / G), T, NOISE)) == pytest.approx(base, rel=1e-12)
     update = jax.jit(jax.vmap(lambda f: att.gravity_update(q, b, P, f, T, NOISE, jnp.asarray(True))))
     (q2, q3), _, (P2, P3) = update(jnp.stack([1.2 * f_level, f_level]))
     np.testing.assert_array_equal(np.asarray(q2), np.asarray(q))

@@ -5,7 +5,9 @@ Under a ``[sensing]`` preset other than "perfect" (``Settings.sensing``) a relat
 the discrete controller's instants (``update``, called by ``rollout`` before the laws) and ``flow`` hands the laws
 its estimate in place of the true relative position and velocity (docs/model/sensing.md).
 
-The filter (scoped: the attitude is not estimated; it is read as true, a perfect AHRS) has the state
+The filter (under ``sensing.attitude = "true"``, the default, the attitude is read as true, a perfect AHRS; under
+"estimated" an attitude estimator runs beside it, ``sensors/attitude.py``, and ``R_k`` below is its estimate) has the
+state
 ``x = [p (3), v (3), b_a (3)]``: the drone's position and velocity relative to the deck point (inertial frame,
 m, m/s) and the accelerometer bias (body frame, m/s^2). Between control instants ``k-1`` and ``k`` (period T)::
 
@@ -43,8 +45,10 @@ from jax import Array
 from landing_jax import rng
 from landing_jax.closed_loop.contact import relative_state
 from landing_jax.closed_loop.state import Settings
+from landing_jax.physics.relative import relative_motion
 from landing_jax.physics.rotations import Vec3, as_array, matvec, rotation, vec3
 from landing_jax.prediction import true_deck_motion
+from landing_jax.sensors import attitude as ahrs
 from landing_jax.sensors import kalman
 
 N_STATE = 9
@@ -124,6 +128,7 @@ class EstimatorState(NamedTuple):
     mru: Array
     output: Array
     window: Array
+    attitude: Any = None  # ``AttitudeState`` under ``sensing.attitude = "estimated"``, else None
 
 
 class MRUReading(NamedTuple):
@@ -472,7 +477,8 @@ def initial(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Arr
     output = jnp.concatenate([x0, sig0])  # what the initial latch reads (step 0 then fuses instant 0)
     gnss, height, marker = settings.sensing_periods
     fixes = jnp.zeros((0, 13), dtype) if D == 0 else empty_fixes((gnss, marker, height), D, dtype)
-    return EstimatorState(x0, P0, jnp.zeros((D, 13), dtype), fixes, aux, mru, output, jnp.zeros((25,), dtype))
+    est = EstimatorState(x0, P0, jnp.zeros((D, 13), dtype), fixes, aux, mru, output, jnp.zeros((25,), dtype))
+    return attitude_initial(settings, params, y, noise_key, est) if settings.attitude == "estimated" else est
 
 
 def update(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array], i: Array) -> Any:
@@ -481,6 +487,8 @@ def update(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Arra
     the oldest (``fuse``), the output predictor gives the current estimate (``predict_output``). A covariance with
     a non-positive diagonal entry, or a non-finite estimate, turns the estimate into NaN: the divergence check
     (``events``) then marks the sample ``diverged`` (the summary's ``diverged_reason`` names the estimator)."""
+    if settings.attitude == "estimated":
+        return _update_estimated_attitude(settings, params, y, noise_key, i)
     est: EstimatorState = y.estimator
     dtype = est.x.dtype
     T = jnp.asarray(settings.control_period_steps * settings.dt, dtype)
@@ -595,8 +603,164 @@ def flow(settings: Settings, s: dict) -> dict:
     with the filter's relative position and velocity and the gyro's body rates (``LoopState.estimator``)."""
     if settings.sensing == "perfect" or s["y"].estimator is None:
         return {"estimate": s["meas"]}
+    if settings.attitude == "estimated":
+        return _flow_estimated_attitude(settings, s)
     meas, est = s["meas"], s["y"].estimator
     out = est.output
     rel = meas.rel._replace(position=Vec3(out[0], out[1], out[2]), velocity=Vec3(out[3], out[4], out[5]))
     quad = meas.quad._replace(omega=Vec3(est.aux[12], est.aux[13], est.aux[14]))
+    return {"estimate": meas._replace(rel=rel, quad=quad)}
+
+
+# The attitude estimator (``sensing.attitude = "estimated"``; the math in ``sensors/attitude.py``, docs/model/sensing.md
+# "Attitude"): it runs at the current control instant (no fusion horizon), before the relative-state filter, which
+# then reads its rotation in (E1) in place of the true one; the laws read its Euler angles and the bias-corrected
+# gyro. Its draws come from their own stream of the sensors' key (``attitude_draws``).
+
+ATTITUDE_STREAM = 0x415454  # folded into the sensors' key: the attitude estimator's stream
+TILT_PRIOR = 0.01  # rad: the initial roll/pitch error's sigma (a levelled start; a stated choice)
+# s: the gravity fix's tilt time constant, 1 / ATT_W_ACC (PX4-Autopilot src/modules/attitude_estimator_q/
+# attitude_estimator_q_params.yaml: ATT_W_ACC = 0.2, the complementary filter's accelerometer weight)
+ACCEL_TIME_CONSTANT = 1.0 / 0.2
+# s: the low-pass of the acceleration-compensated specific force (A8), the presets' GNSS period (PX4's ATT_ACC_COMP
+# differences the position estimator's velocity over its update interval)
+COMPENSATION_TIME_CONSTANT = 0.2
+
+
+class AttitudeParams(NamedTuple):
+    """``Params.attitude``: heading_noise () the GNSS heading fix's sigma, rad; tilt_prior () the initial roll and
+    pitch errors' sigma, rad (the initial heading error's is ``heading_noise``); motion () the gravity fix's
+    unmodelled acceleration sigma, m/s^2 (``sensors.attitude.motion_sigma`` at ``ACCEL_TIME_CONSTANT``)."""
+
+    heading_noise: Array
+    tilt_prior: Array
+    motion: Array
+
+
+class AttitudeState(NamedTuple):
+    """``EstimatorState.attitude`` (shapes never (3,), which the loop would turn into ``Vec3``).
+
+    x: (13,) ``[q (4) body to inertial, b_g (3) rad/s, v (3) m/s the relative-state filter's output velocity at
+    the last instant, r (3) m/s^2 the low-passed acceleration-compensated specific force, inertial (A8)]``.
+    P: (6, 6) the error's covariance ``[dtheta rad, db rad/s]``.   out: (6,) ``[phi, theta, psi, std phi, std theta,
+    std psi]`` rad, what the laws read (``psi`` continuous).
+    """
+
+    x: Array
+    P: Array
+    out: Array
+
+
+def attitude_noise(params: Any, dtype) -> ahrs.AttitudeNoise:
+    """The estimator's noise model from ``Params.sensing`` (the IMU's numbers) and ``Params.attitude``."""
+    sp, ap = params.sensing, params.attitude
+    return ahrs.AttitudeNoise(*(jnp.asarray(v, dtype) for v in (
+        sp.gyro_noise, sp.gyro_bias_step, sp.gyro_phi, sp.accel_noise, sp.accel_turn_on, ap.heading_noise,
+        params.quad.gravity, ap.motion)))
+
+
+def attitude_draws(noise_key: tuple[Array, Array], i: Array, dtype) -> Array:
+    """(1,) standard normal of the heading fix at control instant ``i``: ``jax.random.normal(fold_in(fold_in(
+    sense_key, ATTITUDE_STREAM), i), (1,))`` (``rng.threefry2x32`` / ``rng.normals_of``)."""
+    key = sense_key(noise_key)
+    zero = jnp.zeros((), jnp.uint32)
+    k1, k2 = rng.threefry2x32(key[0], key[1], zero, jnp.asarray(ATTITUDE_STREAM, jnp.uint32))
+    k1, k2 = rng.threefry2x32(k1, k2, zero, jnp.asarray(i).astype(jnp.uint32))
+    return rng.normals_of((k1, k2), 1).astype(dtype)
+
+
+def attitude_initial(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array],
+                     est: EstimatorState) -> EstimatorState:
+    """``est`` with the attitude estimator's state at t = 0: the truth rotated by an error drawn from the prior
+    ``N(0, diag(tilt^2, tilt^2, sigma_heading^2))``, zero bias estimate with ``P_b = sigma_on^2`` (the gyro's
+    turn-on bias, whose draw is the sensors' in ``initial``)."""
+    dtype = est.x.dtype
+    ap, sp = params.attitude, params.sensing
+    k = jax.random.fold_in(jax.random.fold_in(sense_key(noise_key), ATTITUDE_STREAM), 0x7FFFFFFF)
+    n = jax.random.normal(k, (3,), jnp.float32).astype(dtype)
+    sig0 = jnp.stack([ap.tilt_prior, ap.tilt_prior, ap.heading_noise] + [sp.gyro_turn_on] * 3).astype(dtype)
+    eta = as_array(vec3(y.quad.euler)).astype(dtype)
+    q = ahrs.quat_mul(ahrs.euler_to_quat(eta), ahrs.quat_exp(sig0[:3] * n))
+    P = jnp.diag(sig0**2)
+    out = ahrs.euler_estimate(q, P, eta[2])
+    r0 = params.quad.gravity * jnp.asarray([0.0, 0.0, 1.0], dtype)  # at rest: the specific force is g e3
+    x = jnp.concatenate([q, jnp.zeros((3,), dtype), est.output[3:6], r0])
+    return est._replace(attitude=AttitudeState(x, P, out))
+
+
+def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array],
+                               i: Array) -> Any:
+    """``update`` under ``sensing.attitude = "estimated"``: the sensors read as in ``update`` (the same draws);
+    the attitude estimator steps (``sensors.attitude.step``: the previous instant's gyro reading over the period,
+    the accelerometer's gravity direction, the GNSS heading at the GNSS stamps, no delay), then the relative-state
+    filter runs with its rotation ``R_hat``: the IMU input of (E1) is ``u = R_hat f - g e3 - dV_deck / T`` and the
+    output predictor's attitude ``R_hat``. The accelerometer's ``f`` (body) is ``sense``'s, recovered from its
+    input ``R f`` (true ``R``). A non-finite attitude estimate turns its output into NaN (``diverged``).
+
+    The gravity fix reads the acceleration-compensated specific force (PX4 ``attitude_estimator_q``'s
+    ``ATT_ACC_COMP``: the accelerometer minus the position estimator's velocity derivative), low-passed::
+
+        r_k = R_hat_k f_k - dV_deck,k / T - (v_k - v_{k-1}) / T,   rbar_k = rbar_{k-1} + (T / tau_c)(r_k - rbar_{k-1})
+                                                                                                               (A8)
+
+    with ``v`` the relative-state filter's output velocity, ``tau_c = COMPENSATION_TIME_CONSTANT``; instant ``k``
+    fuses ``R_hat^T rbar_{k-1}`` as (A3)'s ``f``. With a right attitude ``rbar = g e3`` (the filter's increments are
+    (E1)'s); a tilt error shows as the GNSS corrections of ``v`` (the tilt's coupling with the velocity aiding)."""
+    est: EstimatorState = y.estimator
+    dtype = est.x.dtype
+    T = jnp.asarray(settings.control_period_steps * settings.dt, dtype)
+    instant = i // settings.control_period_steps
+    truth = _truth(settings, y)
+    gnss_p, height_p, marker_p = settings.sensing_periods
+    now = tuple(jnp.asarray(False) if period == 0 else instant % period == 0 for period in (gnss_p, marker_p, height_p))
+    normals, uniform = draw(sense_key(noise_key), instant, dtype, now)
+    first = instant == 0
+    imu, fix, aux = sense(settings, params, truth, est.aux, normals, uniform, first, instant)
+    # the attitude estimator at the current instant
+    noise = attitude_noise(params, dtype)
+    g, e3 = params.quad.gravity, jnp.asarray([0.0, 0.0, 1.0], dtype)
+    deck_dv = (aux[3:6] - est.aux[3:6]) / T
+    R_true = truth[3]
+    f = R_true.T @ (imu[:3] + g * e3 + deck_dv)  # sense's specific force, body frame (E1 read backwards)
+    att = est.attitude
+    q, b, P = att.x[:4], att.x[4:7], att.P
+    v_prev, rbar = att.x[7:10], att.x[10:13]
+    qp, bp, Pp = ahrs.propagate(q, b, P, est.aux[12:15], T, noise)  # over the period before this instant
+    q, b, P = jnp.where(first, q, qp), jnp.where(first, b, bp), jnp.where(first, P, Pp)
+    f_comp = ahrs.quat_to_rotation(q).T @ rbar  # (A8): the compensated specific force, body frame
+    q, b, P = ahrs.gravity_update(q, b, P, f_comp, T, noise, ~first)
+    psi_meas = jnp.arctan2(R_true[1, 0], R_true[0, 0]) + noise.heading_noise * attitude_draws(noise_key, instant,
+                                                                                              dtype)[0]
+    q, b, P = ahrs.heading_update(q, b, P, psi_meas, noise, now[0])
+    out = ahrs.euler_estimate(q, P, att.out[2])
+    ok = jnp.all(jnp.isfinite(q)) & jnp.all(jnp.isfinite(P))
+    out = jnp.where(ok, out, jnp.nan)
+    R_hat = ahrs.quat_to_rotation(q)
+    u = jnp.where(first, 0.0, R_hat @ f - g * e3 - deck_dv)
+    imu = jnp.concatenate([u, R_hat.reshape(9), imu[12:13]])
+    gnss, height, marker = settings.sensing_periods
+    stamp = instant - settings.sensing_horizon
+    due = tuple(jnp.asarray(False) if period == 0 else (stamp >= 0) & (stamp % period == 0)
+                for period in (gnss, marker, height))
+    est = advance(est, imu, fix, aux, R_hat, T, params.sensing, (gnss > 0, marker > 0, height > 0),
+                  instant=instant, due=due, periods=(gnss, marker, height))
+    v = est.output[3:6]
+    r = R_hat @ f - deck_dv - (v - v_prev) / T  # (A8)
+    rbar = jnp.where(first, rbar, rbar + (T / COMPENSATION_TIME_CONSTANT) * (r - rbar))
+    x = jnp.concatenate([q, b, v, rbar])
+    return y._replace(estimator=est._replace(attitude=AttitudeState(x, P, out)))
+
+
+def _flow_estimated_attitude(settings: Settings, s: dict) -> dict:
+    """``flow`` under ``sensing.attitude = "estimated"``: the laws read the attitude estimator's Euler angles and
+    the bias-corrected gyro ``omega_meas - b_hat`` as the drone's attitude and body rates, every attitude term of
+    ``rel`` (rotation, Euler rates, their matrices, relative Euler angles) recomputed from them
+    (``physics.relative.relative_motion``), and the filter's relative position and velocity; the drone's body
+    velocity stays the truth's (the filter estimates the relative velocity, which the laws read)."""
+    meas, est = s["meas"], s["y"].estimator
+    out, a, x = est.output, est.attitude.out, est.attitude.x
+    quad = meas.quad._replace(euler=Vec3(a[0], a[1], a[2]),
+                              omega=Vec3(est.aux[12] - x[4], est.aux[13] - x[5], est.aux[14] - x[6]))
+    rel = relative_motion(quad, meas.vessel, s["v_bar"], s["om_bar"], deck_offset=settings.deck)
+    rel = rel._replace(position=Vec3(out[0], out[1], out[2]), velocity=Vec3(out[3], out[4], out[5]))
     return {"estimate": meas._replace(rel=rel, quad=quad)}

@@ -16,7 +16,13 @@ from landing_jax import validity
 from landing_jax.airframe.mixer import Mixer
 from landing_jax.airframe.motors import MotorParams
 from landing_jax.airframe.spec import VehicleSpec, allocation_numpy, vehicle_spec
-from landing_jax.closed_loop.estimation import SensingParams, axis_tables
+from landing_jax.closed_loop.estimation import (
+    ACCEL_TIME_CONSTANT,
+    TILT_PRIOR,
+    AttitudeParams,
+    SensingParams,
+    axis_tables,
+)
 from landing_jax.closed_loop.state import (
     Airframe,
     ContactParams,
@@ -43,9 +49,11 @@ from landing_jax.physics.vessel import (
     wave_acceleration_amplitude,
 )
 from landing_jax.prediction import PredictorSpec
+from landing_jax.sensors.attitude import motion_sigma
 from landing_jax.sensors.spec import (
     ACCEL_BIAS_CORRELATION_S,
     GYRO_BIAS_CORRELATION_S,
+    IMU,
     SensingSpec,
     sensing_spec,
 )
@@ -73,6 +81,14 @@ def sensing_parameters(spec: SensingSpec, a) -> SensingParams:
         a(math.cos(math.radians(v["marker_fov_half_angle_deg"]))), a(v["marker_dropout_fraction"]),
         a(v["mru_angle_noise_rad"]), a(v["mru_heave_rate_noise_mps"]), a(trans), a(noise),
         a(v["mru_heave_noise_m"]), a(v["mru_rate_noise_radps"]))
+
+
+def attitude_parameters(spec: SensingSpec, a, gravity: float) -> AttitudeParams:
+    """The ``Params.attitude`` of ``sensing.attitude = "estimated"``: the heading fix's sigma (rad) and the initial
+    tilt's (rad, ``estimation.TILT_PRIOR``); the IMU's numbers are read from ``Params.sensing``."""
+    # the preset's gyro (not an override): the motion's sigma is the vehicle's, set once at the preset's gyro
+    motion = motion_sigma(IMU["imu_gyro_noise_density"], spec.control_period_s, ACCEL_TIME_CONSTANT, float(gravity))
+    return AttitudeParams(a(spec.values["heading_noise_rad"]), a(TILT_PRIOR), a(motion))
 
 
 def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
@@ -149,6 +165,8 @@ def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
     sensing = sensing_spec(config, spec.period_steps)
     if not sensing.perfect:
         params = params._replace(sensing=sensing_parameters(sensing, a))
+    if sensing.attitude == "estimated":
+        params = params._replace(attitude=attitude_parameters(sensing, a, quad["gravity_m_per_s2"]))
     n_steps = validity.n_steps(config)
     settings = Settings(
         mode=sim["mode"], dt=float(sim["dt_s"]), n_steps=n_steps, turbulence_coupling=opt["turbulence_coupling"],
@@ -170,6 +188,7 @@ def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:
         sensing_delays=sensing.delays,
         sensing_horizon=sensing.horizon,
         mru_delay=sensing.mru_delay,
+        attitude=sensing.attitude,
     )
     return params, settings
 

@@ -108,6 +108,9 @@ class Settings:
     sensing_delays: tuple[int, int, int] = (0, 0, 0)
     sensing_horizon: int = 0
     mru_delay: int = 0
+    # ``sensing.attitude`` (sensors/attitude.py): "true" (the laws and the filter read the true attitude, a perfect
+    # AHRS) or "estimated" (the attitude estimator's, ``EstimatorState.attitude``); "estimated" needs sensing "filter"
+    attitude: str = "true"
 
     @property
     def discrete(self) -> bool:
@@ -292,6 +295,7 @@ class Params(NamedTuple):
     air: Any = None  # wind over deck (``wind_over_deck.AirParams``, ``Settings.wind_model = "airspeed"``), else None
     contact: ContactParams | None = None  # the landing gear and the after-contact policy (``Settings.contact``)
     sensing: Any = None  # the sensors and the filter (``estimation.SensingParams``) unless sensing is "perfect"
+    attitude: Any = None  # the attitude estimator's (``estimation.AttitudeParams``) under attitude "estimated"
 
 class LoopState(NamedTuple):
     """The augmented closed-loop state integrated by RK4.

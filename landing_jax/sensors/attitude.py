@@ -36,7 +36,9 @@ class AttitudeNoise(NamedTuple):
     gyro_noise: gyro white-noise density, rad/s/sqrt(Hz).   gyro_bias_step: the bias's Gauss-Markov step over one
     control period, rad/s.   gyro_phi: its transition ``exp(-T / tau)``.   accel_noise: accelerometer white-noise
     density, m/s^2/sqrt(Hz).   accel_bias: accelerometer turn-on bias sigma, m/s^2 (added to the gravity fix's noise:
-    not estimated here).   heading_noise: the heading fix's sigma, rad.   gravity: g, m/s^2.
+    not estimated here).   heading_noise: the heading fix's sigma, rad.   gravity: g, m/s^2.   motion: the
+    unmodelled acceleration's sigma per sample, m/s^2 (the accelerometer reads ``R^T (a + g e3)``: an acceleration
+    ``a`` tilts the gravity fix; 0 at rest; ``motion_sigma`` sets it from PX4's complementary gain).
     """
 
     gyro_noise: Array
@@ -46,6 +48,7 @@ class AttitudeNoise(NamedTuple):
     accel_bias: Array
     heading_noise: Array
     gravity: Array
+    motion: Array = 0.0
 
 
 def skew(w: Array) -> Array:
@@ -144,15 +147,29 @@ def _inject(q: Array, b: Array, P: Array, dx: Array) -> tuple[Array, Array, Arra
 def gravity_noise(f: Array, T: Array, noise: AttitudeNoise) -> Array:
     """() the variance of one component of the gravity direction ``f / |f|`` (unitless, per axis)::
 
-        sigma_z^2 = (sigma_a^2 / T + sigma_ba^2) / g^2 + (max(| |f| - g | - 3 sigma_a / sqrt(T), 0) / g)^2     (A4)
+        sigma_z^2 = (sigma_a^2 / T + sigma_ba^2 + sigma_m^2) / g^2 + (max(| |f| - g | - 3 sigma_a / sqrt(T), 0) / g)^2
+                                                                                                               (A4)
 
-    the accelerometer's white noise per sample and its turn-on bias (not estimated here), plus the inflation by
+    the accelerometer's white noise per sample, its turn-on bias (not estimated here) and the unmodelled motion's
+    acceleration ``sigma_m`` (``AttitudeNoise.motion``, ``motion_sigma``), plus the inflation by
     the specific force's departure from ``g`` beyond what the noise explains (3 sigma of one sample: a dead zone,
     so that at rest the fix's noise is the sensor's; outside it a lower bound of the unmodelled acceleration's
     share)."""
     g, white = noise.gravity, noise.accel_noise / jnp.sqrt(T)
     excess = jnp.maximum(jnp.abs(jnp.sqrt(jnp.sum(f**2)) - g) - 3.0 * white, 0.0) / g
-    return (white**2 + noise.accel_bias**2) / g**2 + excess**2
+    return (white**2 + noise.accel_bias**2 + noise.motion**2) / g**2 + excess**2
+
+
+def motion_sigma(gyro_noise: float, T: float, tau: float, gravity: float) -> float:
+    """The unmodelled acceleration ``sigma_m`` (m/s^2) that gives the gravity fix the steady-state tilt time
+    constant ``tau`` (s) against the gyro's angle random walk: the scalar random-walk-plus-white-noise filter's
+    steady gain is ``K ~ sqrt(Q / R)`` per step (for ``Q << R``), so ``K / T = 1 / tau`` gives
+    ``R = Q tau^2 / T^2`` with ``Q = sigma_g^2 T``, i.e. ``sigma_m = g sigma_g tau / sqrt(T)``                (A7)
+
+    (``tau = 1 / ATT_W_ACC = 5 s``: PX4's ``attitude_estimator_q`` complementary weight; 0.86 m/s^2 for the presets'
+    gyro at 400 Hz). A multirotor's accelerometer reads mostly its thrust direction while it accelerates; a slow
+    gravity fix is right on average, as PX4's is."""
+    return gravity * gyro_noise * tau / T**0.5
 
 
 def gravity_update(q: Array, b: Array, P: Array, f: Array, T: Array, noise: AttitudeNoise, valid: Array

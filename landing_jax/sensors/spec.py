@@ -23,6 +23,10 @@ Sources (each number's file and parameter, docs/model/sensing.md):
 - Ship MRU: CAP 437 / HCA HMS standard (Rev. 8c and 9b): pitch/roll < 0.1 deg RMS, heave rate < 0.1 m/s RMS;
   heave 0.05 m (Kongsberg Seatex MRU 5: "5 cm or 5 %, whichever is highest"); roll/pitch rates 0.1 deg/s, this
   project's choice (the angle accuracy times a 1 rad/s wave frequency, the scale the energy index gives the rates).
+- Attitude (``sensing.attitude = "estimated"``, ``sensors/attitude.py``): the heading fix of a dual-antenna GNSS
+  (PX4-Autopilot ``src/modules/ekf2/params_gnss.yaml``: ``EKF2_GPS_CTRL`` bit 3 "Dual antenna heading"; a ship's
+  steel deck rules the magnetometer out) at the GNSS rate, sigma 1 deg: this project's choice, stated, not a
+  datasheet's.
 - Vision marker fix: this project's choices (1 cm + 1 % of the range, 20 Hz, 50 ms, a 45 deg half-angle cone
   about the body's down axis, 5 % random dropout); field reports of ~0.06 m touchdown errors with ArUco markers
   at sea are the order of magnitude (issue 24).
@@ -57,11 +61,13 @@ _MARKER = {"marker_rate_hz": 20.0, "marker_delay_s": 0.050, "marker_noise_m": 0.
 _MRU = {"mru_delay_s": 0.1, "mru_angle_noise_rad": 0.1 / 180.0 * math.pi, "mru_heave_rate_noise_mps": 0.1,
         "mru_heave_noise_m": 0.05, "mru_rate_noise_radps": 0.1 / 180.0 * math.pi}
 _OFF_MARKER = {k: 0.0 for k in _MARKER}
+_HEADING = {"heading_noise_rad": math.radians(1.0)}  # the attitude estimator's heading fix (a choice, see above)
+ATTITUDE_MODES = ("true", "estimated")  # sensing.attitude: the laws read the true attitude, or the AHRS's
 
 PRESET_VALUES: dict[str, dict[str, float]] = {
-    "rtk": {**IMU, **_RTK, **_HEIGHT, **_OFF_MARKER, **_MRU},
-    "gnss": {**IMU, **_GNSS, **_HEIGHT, **_OFF_MARKER, **_MRU},
-    "vision": {**IMU, **_GNSS, **_HEIGHT, **_MARKER, **_MRU},  # marker plus IMU, GNSS as the fallback
+    "rtk": {**IMU, **_RTK, **_HEIGHT, **_OFF_MARKER, **_MRU, **_HEADING},
+    "gnss": {**IMU, **_GNSS, **_HEIGHT, **_OFF_MARKER, **_MRU, **_HEADING},
+    "vision": {**IMU, **_GNSS, **_HEIGHT, **_MARKER, **_MRU, **_HEADING},  # marker plus IMU, GNSS as the fallback
 }
 # The override keys of [sensing] (0: the preset's value), in the table's order.
 KEYS = tuple(PRESET_VALUES["vision"])
@@ -78,6 +84,7 @@ class SensingSpec(NamedTuple):
     delays: (gnss, height, marker) delays in control periods.
     horizon: the fusion horizon, control periods: the largest delay of a sensor that is on.
     mru_delay: the MRU link's delay, plant steps (the MRU samples the deck at every plant step).
+    attitude: ``sensing.attitude``: "true" (the laws read the true attitude) or "estimated" (``sensors.attitude``).
     """
 
     preset: str
@@ -87,6 +94,7 @@ class SensingSpec(NamedTuple):
     delays: tuple[int, int, int]
     horizon: int
     mru_delay: int
+    attitude: str = "true"
 
     @property
     def perfect(self) -> bool:
@@ -106,7 +114,13 @@ def sensing_spec(config: dict[str, Any], control_period_steps: int) -> SensingSp
     preset = table.get("preset", "perfect")
     if preset not in PRESETS:
         raise _fail("sensing.preset", f"must be one of {', '.join(PRESETS)}; got {preset!r}")
+    attitude = table.get("attitude", "true")
+    if attitude not in ATTITUDE_MODES:
+        raise _fail("sensing.attitude", f"must be one of {', '.join(ATTITUDE_MODES)}; got {attitude!r}")
     if preset == "perfect":
+        if attitude != "true":
+            raise _fail("sensing.attitude", '= "estimated" needs a sensing.preset other than "perfect" (its gyro, '
+                        "accelerometer and GNSS heading feed the attitude estimator)")
         return SensingSpec(preset, {}, 0.0, (0, 0, 0), (0, 0, 0), 0, 0)
     dt, horizon_s = float(config["simulation"]["dt_s"]), float(config["simulation"]["duration_s"])
     if control_period_steps <= 0:
@@ -140,4 +154,5 @@ def sensing_spec(config: dict[str, Any], control_period_steps: int) -> SensingSp
         delays.append(round(d / period))
     on = [dl for dl, p in zip(delays[:3], periods) if p > 0]
     mru_delay = round(values["mru_delay_s"] / dt)  # the MRU's link, in plant steps
-    return SensingSpec(preset, values, period, tuple(periods), tuple(delays[:3]), max(on, default=0), mru_delay)
+    return SensingSpec(preset, values, period, tuple(periods), tuple(delays[:3]), max(on, default=0), mru_delay,
+                       attitude)
