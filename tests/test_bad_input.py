@@ -347,6 +347,14 @@ CASES = [
      "config key 'sensing.mru_rate_noise_radps' must be non-negative (0 = the preset's value); got -1"),
     ("sensing-override-under-perfect", ["simulate", "--set", "sensing.gnss_rate_hz=5"],
      "config key 'sensing.gnss_rate_hz' acts only under sensing.preset != \"perfect\""),
+    # sensing.attitude (sensors/attitude.py)
+    ("sensing-unknown-attitude", ["simulate", *GNSS, 'sensing.attitude="maybe"'],
+     "config key 'sensing.attitude' must be one of true, estimated; got 'maybe'"),
+    ("sensing-attitude-under-perfect", ["simulate", "--set", 'sensing.attitude="estimated"'],
+     "config key 'sensing.attitude' = \"estimated\" needs a sensing.preset other than \"perfect\""),
+    ("sensing-negative-heading-noise", ["simulate", *GNSS, 'sensing.attitude="estimated"', "--set",
+                                        "sensing.heading_noise_rad=-1"],
+     "config key 'sensing.heading_noise_rad' must be non-negative (0 = the preset's value); got -1"),
 ]
 
 

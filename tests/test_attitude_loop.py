@@ -1,0 +1,45 @@
+"""The attitude estimator in the closed loop (issue 24, ``sensing.attitude``, docs/model/sensing.md "Attitude"):
+the default reads the true attitude and carries nothing new; "estimated" flies the Iris on RTK with the estimate
+within its stated accuracy of the truth."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from landing_jax import config as cfg
+from landing_jax.closed_loop import build
+
+IRIS_RTK = ['vehicle.preset="iris"', "simulation.dt_s=0.0025", 'sensing.preset="rtk"', 'controller.approach="pid"',
+            'controller.descent="pid"', 'simulation.mode="rpc"', "controller.pid.mass_kg=1.5",
+            "controller.pid.inertia_kg_m2=[0.029125, 0.029125, 0.055225]"]
+
+
+def test_the_default_attitude_is_true_and_adds_no_state():
+    """``sensing.attitude`` defaults to "true": no ``Params.attitude``, ``Settings.attitude`` "true" (the loop's
+    ``EstimatorState.attitude`` stays None: ``estimation.initial`` adds it only under "estimated")."""
+    params, settings = build(cfg.load_config(overrides=IRIS_RTK))
+    assert settings.attitude == "true" and params.attitude is None
+    params, settings = build(cfg.load_config(overrides=[*IRIS_RTK, 'sensing.attitude="estimated"']))
+    assert settings.attitude == "estimated" and params.attitude.heading_noise == np.float32(np.radians(1.0))
+
+
+def test_the_loop_flies_on_the_estimated_attitude():
+    """8 seeds of the Iris on RTK holding its set point for 1 s (400 Hz, float32 as the sweeps run) on the estimated
+    attitude: every sample still flying; after the first 0.1 s the roll and pitch errors' RMS is below 0.03 rad
+    (the accelerometer's turn-on bias, 0.196 m/s^2, alone tilts the gravity fix by up to 0.02 rad) and the yaw's
+    below 0.01 rad (a 1 deg heading fix at 5 Hz); the estimate's standard deviations are positive and finite."""
+    from landing_jax.closed_loop import rollout
+
+    params, settings = build(cfg.load_config(overrides=[*IRIS_RTK, 'sensing.attitude="estimated"',
+                                                        "simulation.duration_s=1.0"]))
+    M = 8
+    out, (y, _) = jax.jit(jax.vmap(lambda i: rollout(params, settings, jnp.asarray(0), i, record=True)))(jnp.arange(M))
+    assert np.all(np.asarray(out.status) == 0)
+    est = np.asarray(y.estimator.attitude.out, np.float64)  # row k + 1: the estimate made at instant k
+    truth = np.asarray(y.quad.euler, np.float64)  # row k: the state at instant k
+    err = est[:, 41:, :3] - truth[:, 40:-1]
+    rms = np.sqrt((err**2).mean(axis=(0, 1)))
+    assert np.all(rms[:2] < 0.03) and rms[2] < 0.01, rms
+    assert np.all(np.isfinite(est[:, 1:, 3:])) and np.all(est[:, 1:, 3:] > 0)
