@@ -45,11 +45,12 @@ BASES = {
                 "touchdown.substeps=2",
                 "touchdown.feet_x_m=[0.2, 0.2, -0.2, -0.2]", "touchdown.feet_y_m=[0.2, -0.2, -0.2, 0.2]",
                 "touchdown.feet_z_m=[-0.05, -0.05, -0.05, -0.05]"],
-    # every sensor on (the marker too), the filter at the Iris's 400 Hz
+    # every sensor on (the marker too), the filter at the Iris's 400 Hz, the attitude estimated
     "iris_x_vision": ['vehicle.preset="iris"', 'vehicle.layout="x"', "vehicle.arm_length_m=0.25",
                       "simulation.dt_s=0.0025", "simulation.duration_s=0.5",
                       "vehicle.thrust_coefficient_N_s2_per_rad2=5.84e-6", "vehicle.speed_max_radps=1500",
-                      'sensing.preset="vision"', 'controller.approach="pid"', 'controller.descent="pid"'],
+                      'sensing.preset="vision"', 'controller.approach="pid"', 'controller.descent="pid"',
+                      'sensing.attitude="estimated"'],
 }
 
 # Keys that the engine does not receive through ``closed_loop.build`` but something else reads.
@@ -221,11 +222,12 @@ def test_no_key_is_a_silent_no_op(bases, numpy_build):
                 # airwake.model / airwake.table: another model needs wind.model = "airspeed", another table a file;
                 # wind.model: "paper" refuses an airwake (flipped under the iris_x base);
                 # sensing.preset: a sensor preset needs the discrete controller (flipped under iris_x_vision)
+                # sensing.attitude: "estimated" needs a sensor preset (flipped under iris_x_vision)
                 # landing_criteria.turbulence: true needs wind.model = "airspeed" (flipped under the airspeed bases)
                 # control.rate_hz: the walk's candidates (0.01, 0, 1 Hz) are below the sensors' rates under
                 # iris_x_vision (refused; walked under iris_x)
                 assert key in ("vessel.rao_file", "vehicle.preset", "airwake.model", "airwake.table",
-                               "wind.model", "sensing.preset", "landing_criteria.turbulence") or (
+                               "wind.model", "sensing.preset", "sensing.attitude", "landing_criteria.turbulence") or (
                     name == "iris_x_vision" and key == "control.rate_hz") or key.startswith(
                     ("controller.approach", "controller.descent")), \
                     f"{key}: no valid perturbation under {name}"
