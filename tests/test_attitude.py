@@ -174,16 +174,23 @@ def test_gradients_through_the_estimator_are_finite_and_match_finite_differences
 def test_gravity_fix_is_gated_and_inflated_under_acceleration():
     """(A4) inflates the gravity fix's variance by ((| |f| - g | - 3 sigma) / g)^2 beyond its 3-sigma dead zone;
     outside 0.9 g < |f| < 1.1 g the fix is not fused (estimate and covariance unchanged)."""
-    q, b, P = att.euler_to_quat(jnp.asarray([0.1, 0.0, 0.0])), jnp.zeros(3), jnp.eye(6) * 1e-4
-    f_level = jnp.asarray([0.0, 0.0, G])
-    base = float(att.gravity_noise(f_level, T, NOISE))
-    assert base == pytest.approx(ACCEL_ND**2 / T / G**2, rel=1e-12)
     white = ACCEL_ND / np.sqrt(T)
-    want = base + ((0.05 * G - 3 * white) / G) ** 2
-    assert float(att.gravity_noise(1.05 * f_level, T, NOISE)) == pytest.approx(want, rel=1e-10)
-    assert float(att.gravity_noise(f_level * (1 + white / G), T, NOISE)) == pytest.approx(base, rel=1e-12)
-    update = jax.jit(jax.vmap(lambda f: att.gravity_update(q, b, P, f, T, NOISE, jnp.asarray(True))))
-    (q2, q3), _, (P2, P3) = update(jnp.stack([1.2 * f_level, f_level]))
-    np.testing.assert_array_equal(np.asarray(q2), np.asarray(q))
-    np.testing.assert_array_equal(np.asarray(P2), np.asarray(P))
-    assert float(att.rotation_to_euler(att.quat_to_rotation(q3))[0]) < 0.1 and np.trace(np.asarray(P3)) < 6e-4
+    scales = jnp.asarray([1.0, 1.05, 1.0 + white / G, 1.2])  # level, inflated, inside the dead zone, gated out
+
+    @jax.jit
+    def run():  # one program: the noise of each |f| and the update at 1.2 g (gated) and at 1 g (fused)
+        q, b, P = att.euler_to_quat(jnp.asarray([0.1, 0.0, 0.0])), jnp.zeros(3), jnp.eye(6) * 1e-4
+        f = scales[:, None] * jnp.asarray([0.0, 0.0, G])
+        var = jax.vmap(lambda f: att.gravity_noise(f, T, NOISE))(f)
+        update = jax.vmap(lambda f: att.gravity_update(q, b, P, f, T, NOISE, jnp.asarray(True)))
+        q2, _, P2 = update(f[jnp.asarray([3, 0])])
+        roll = att.rotation_to_euler(att.quat_to_rotation(q2[1]))[0]
+        return var, q, P, q2, P2, roll
+
+    var, q, P, q2, P2, roll = (np.asarray(x) for x in run())
+    base = ACCEL_ND**2 / T / G**2
+    inflated = [((0.05 * G - 3 * white) / G) ** 2, (0.2 - 3 * white / G) ** 2]
+    np.testing.assert_allclose(var, [base, base + inflated[0], base, base + inflated[1]], rtol=1e-10)
+    np.testing.assert_array_equal(q2[0], q)
+    np.testing.assert_array_equal(P2[0], P)
+    assert roll < 0.1 and np.trace(P2[1]) < 6e-4
