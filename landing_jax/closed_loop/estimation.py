@@ -729,9 +729,13 @@ def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_ke
     q, b, P = jnp.where(first, q, qp), jnp.where(first, b, bp), jnp.where(first, P, Pp)
     f_comp = ahrs.quat_to_rotation(q).T @ rbar  # (A8): the compensated specific force, body frame
     q, b, P = ahrs.gravity_update(q, b, P, f_comp, T, noise, ~first)
-    psi_meas = jnp.arctan2(R_true[1, 0], R_true[0, 0]) + noise.heading_noise * attitude_draws(noise_key, instant,
-                                                                                              dtype)[0]
-    q, b, P = ahrs.heading_update(q, b, P, psi_meas, noise, now[0])
+
+    def heading(qbP):  # at the GNSS stamps only (a real branch: the stamp is the same for every sample)
+        psi = jnp.arctan2(R_true[1, 0], R_true[0, 0]) + noise.heading_noise * attitude_draws(noise_key, instant,
+                                                                                             dtype)[0]
+        return ahrs.heading_update(*qbP, psi, noise, jnp.asarray(True))
+
+    q, b, P = jax.lax.cond(now[0], heading, lambda qbP: qbP, (q, b, P))
     out = ahrs.euler_estimate(q, P, att.out[2])
     ok = jnp.all(jnp.isfinite(q)) & jnp.all(jnp.isfinite(P))
     out = jnp.where(ok, out, jnp.nan)
