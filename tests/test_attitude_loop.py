@@ -4,6 +4,8 @@ within its stated accuracy of the truth."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -43,3 +45,27 @@ def test_the_loop_flies_on_the_estimated_attitude():
     rms = np.sqrt((err**2).mean(axis=(0, 1)))
     assert np.all(rms[:2] < 0.03) and rms[2] < 0.01, rms
     assert np.all(np.isfinite(est[:, 1:, 3:])) and np.all(est[:, 1:, 3:] > 0)
+
+
+def test_simulate_records_the_attitude_estimate_and_the_figure_reads_it(tmp_path):
+    """``simulate.estimate_records`` writes ``estimate_roll/pitch/yaw_rad``, their ``*_std_rad`` and the gyro bias
+    estimate from ``EstimatorState.attitude`` (columns of its ``out`` and ``x``); ``plotting.estimation``'s
+    ``attitude_error`` is the estimate minus the interpolated truth, the yaw wrapped (no compile: arrays only)."""
+    from landing_jax.closed_loop.estimation import AttitudeState, EstimatorState
+    from landing_jax.plotting.estimation import attitude_error, plot_estimation
+    from landing_jax.simulate import estimate_records
+
+    n = 5
+    out = np.tile(np.array([0.1, -0.2, 3.1, 0.01, 0.02, 0.03]), (n, 1))
+    x = np.tile(np.concatenate([[1.0, 0, 0, 0], [0.004, 0.005, 0.006], np.zeros(6)]), (n, 1))
+    est = EstimatorState(*(np.zeros((n, 18)),) * 5, np.zeros((n, 2, 6)), np.zeros((n, 18)), np.zeros((n, 25)),
+                         AttitudeState(x, np.zeros((n, 6, 6)), out))
+    rec = estimate_records(est, SimpleNamespace(dt=0.0025, control_period_steps=1, record_every=1), n)
+    assert rec["estimate_yaw_rad"].tolist() == [3.1] * n and rec["estimate_pitch_std_rad"].tolist() == [0.02] * n
+    np.testing.assert_array_equal(rec["estimate_gyro_bias_radps"], x[:, 4:7])
+    traj = {**rec, "t": np.arange(n) * 0.0025, "quad_euler_rad": np.tile([0.0, 0.0, -3.1], (n, 1)),
+            "relative_position_m": np.zeros((n, 3)), "relative_velocity_mps": np.zeros((n, 3))}
+    err, std = attitude_error(traj)
+    np.testing.assert_allclose(err, np.tile([0.1, -0.2, 6.2 - 2 * np.pi], (n, 1)), atol=1e-12)
+    np.testing.assert_array_equal(std[:, 2], 0.03)
+    assert plot_estimation(traj, tmp_path).exists()
