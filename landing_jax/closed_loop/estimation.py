@@ -625,6 +625,16 @@ ACCEL_TIME_CONSTANT = 1.0 / 0.2
 # s: the low-pass of the acceleration-compensated specific force (A8), the presets' GNSS period (PX4's ATT_ACC_COMP
 # differences the position estimator's velocity over its update interval)
 COMPENSATION_TIME_CONSTANT = 0.2
+# s: the gravity fix's period, 100 Hz (PX4 EKF2's filter update period, FILTER_UPDATE_PERIOD_MS = 10, at which it
+# fuses its gravity observation); the AHRS propagates at every control instant
+
+
+def gravity_every(settings: Settings) -> int:
+    """Control instants between two gravity fixes (static): ``round(GRAVITY_PERIOD / T)``, at least 1."""
+    return max(1, round(GRAVITY_PERIOD / (settings.control_period_steps * settings.dt)))
+
+
+GRAVITY_PERIOD = 0.01
 
 
 class AttitudeParams(NamedTuple):
@@ -727,8 +737,13 @@ def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_ke
     v_prev, rbar = att.x[7:10], att.x[10:13]
     qp, bp, Pp = ahrs.propagate(q, b, P, est.aux[12:15], T, noise)  # over the period before this instant
     q, b, P = jnp.where(first, q, qp), jnp.where(first, b, bp), jnp.where(first, P, Pp)
-    f_comp = ahrs.quat_to_rotation(q).T @ rbar  # (A8): the compensated specific force, body frame
-    q, b, P = ahrs.gravity_update(q, b, P, f_comp, T, noise, ~first)
+
+    def gravity(qbP):  # every gravity_every instants (a real branch: the same for every sample)
+        f_comp = ahrs.quat_to_rotation(qbP[0]).T @ rbar  # (A8): the compensated specific force, body frame
+        return ahrs.gravity_update(*qbP, f_comp, T, noise, jnp.asarray(True))
+
+    every = gravity_every(settings)
+    q, b, P = jax.lax.cond(~first & (instant % every == 0), gravity, lambda qbP: qbP, (q, b, P))
 
     def heading(qbP):  # at the GNSS stamps only (a real branch: the stamp is the same for every sample)
         psi = jnp.arctan2(R_true[1, 0], R_true[0, 0]) + noise.heading_noise * attitude_draws(noise_key, instant,

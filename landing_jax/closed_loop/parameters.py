@@ -18,6 +18,7 @@ from landing_jax.airframe.motors import MotorParams
 from landing_jax.airframe.spec import VehicleSpec, allocation_numpy, vehicle_spec
 from landing_jax.closed_loop.estimation import (
     ACCEL_TIME_CONSTANT,
+    GRAVITY_PERIOD,
     TILT_PRIOR,
     AttitudeParams,
     SensingParams,
@@ -87,7 +88,8 @@ def attitude_parameters(spec: SensingSpec, a, gravity: float) -> AttitudeParams:
     """The ``Params.attitude`` of ``sensing.attitude = "estimated"``: the heading fix's sigma (rad) and the initial
     tilt's (rad, ``estimation.TILT_PRIOR``); the IMU's numbers are read from ``Params.sensing``."""
     # the preset's gyro (not an override): the motion's sigma is the vehicle's, set once at the preset's gyro
-    motion = motion_sigma(IMU["imu_gyro_noise_density"], spec.control_period_s, ACCEL_TIME_CONSTANT, float(gravity))
+    fusion = max(1, round(GRAVITY_PERIOD / spec.control_period_s)) * spec.control_period_s  # the fix's period, s
+    motion = motion_sigma(IMU["imu_gyro_noise_density"], fusion, ACCEL_TIME_CONSTANT, float(gravity))
     return AttitudeParams(a(spec.values["heading_noise_rad"]), a(TILT_PRIOR), a(motion))
 
 
