@@ -625,8 +625,8 @@ ACCEL_TIME_CONSTANT = 1.0 / 0.2
 # s: the low-pass of the acceleration-compensated specific force (A8), the presets' GNSS period (PX4's ATT_ACC_COMP
 # differences the position estimator's velocity over its update interval)
 COMPENSATION_TIME_CONSTANT = 0.2
-# s: the gravity fix's period, 100 Hz (PX4 EKF2's filter update period, FILTER_UPDATE_PERIOD_MS = 10, at which it
-# fuses its gravity observation); the AHRS propagates at every control instant
+# s: the gravity fix's period, 100 Hz (PX4 EKF2's prediction period, at which it fuses its gravity observation:
+# EKF2_PREDICT_US = 10000 us, src/modules/ekf2/module.yaml); the AHRS propagates at every control instant
 
 
 def gravity_every(settings: Settings) -> int:
