@@ -21,7 +21,14 @@ from landing_jax.closed_loop.state import (
     Touchdown,
 )
 from landing_jax.control.common import safe_norm
-from landing_jax.physics.contact import gear_contact, lowest_clearance, may_touch, thrust_factor, transpose_apply
+from landing_jax.physics.contact import (
+    GEAR_MARGIN_M,
+    gear_contact,
+    lowest_clearance,
+    may_touch,
+    thrust_factor,
+    transpose_apply,
+)
 from landing_jax.physics.relative import deck_point
 from landing_jax.physics.rotations import (
     Vec3,
@@ -120,6 +127,61 @@ def flow(settings: Settings, s: dict) -> dict:
     return out
 
 
+# --- When the gear is evaluated (docs/model/contact.md, "When the gear is evaluated") --------------------------
+# ``rollout`` integrates a step without the gear (``flow_clear``) for a sample that cannot touch during it
+# (``gear_needed`` false), and after a step takes the short outcomes (``clear_events``) where no sample can have
+# touched (``events_needed`` false). Both give the same numbers as the full stage bit for bit (tests/
+# test_contact_lever.py); GEAR_LEVER = False (a private switch for those tests and benchmarks/realistic_ab.py,
+# read when a program is traced) evaluates the gear and the full outcomes at every step, as before.
+GEAR_LEVER = True
+
+
+def flow_clear(settings: Settings, s: dict) -> dict:
+    """The contact stage for a sample whose gear is clear of the deck throughout the step and which has not touched
+    (``gear_needed`` false): what ``flow`` gives there, without evaluating the gear: ``thrust`` and ``torque``
+    unchanged (``thrust_factor`` is 1 before first contact), ``contact_force`` and ``contact_torque`` zero (no foot
+    touches: every normal force of (C3) is 0, so is the friction (C4)), no securing force (it acts after first
+    contact), the controllers' slopes unchanged (the land detector acts after first contact); ``foot_force`` (n,)
+    zeros."""
+    y, params = s["y"], s["params"]
+    zero = jnp.zeros_like(y.quad.position.x)
+    feet = jnp.zeros(params.contact.gear.feet.shape[:1], zero.dtype)
+    return {"thrust": s["thrust"], "torque": s["torque"], "contact_force": Vec3(zero, zero, zero),
+            "contact_torque": Vec3(zero, zero, zero), "foot_force": feet}
+
+
+def gear_needed(params: Params, settings: Settings, carry: StepCarry, dt: Array) -> Array:
+    """() bool: the step of ``dt`` s from ``carry`` evaluates the gear: the sample has touched, or a foot within the
+    deck's radius plus ``GEAR_MARGIN_M`` comes within ``GEAR_MARGIN_M`` of the deck at twice its closing speed
+    over the step (``physics.contact.may_touch``). Where false, ``flow_clear`` is ``flow``."""
+    touched = jnp.isfinite(carry.contact.first_time)
+    return touched | may_touch(carry.y.quad, carry.y.vessel, settings.deck, params.contact.gear, dt,
+                               band=GEAR_MARGIN_M, reach=GEAR_MARGIN_M)
+
+
+def lowest_after(params: Params, settings: Settings, y_next: LoopState) -> Array:
+    """() m: the lowest clearance over the deck of the feet at ``y_next`` (``physics.contact.lowest_clearance``:
+    the clearances of (C1) alone; XLA leaves out the rest of the gear's evaluation)."""
+    return lowest_clearance(gear_contact(y_next.quad, y_next.vessel, settings.deck, params.contact.gear))
+
+
+def events_needed(carry: StepCarry, active: Array, low: Array) -> Array:
+    """() bool: ``contact_events`` may change more than the lowest clearance: the sample is active and has touched,
+    or its lowest foot's clearance ``low`` (m, after the step) is at or below the deck (a first contact)."""
+    return active & (jnp.isfinite(carry.contact.first_time) | (low <= 0))
+
+
+def clear_events(carry: StepCarry, t: Array, dt: Array, active: Array, low: Array) -> tuple[Contact, ContactTrack]:
+    """``contact_events`` of a step where ``events_needed`` is false (no first contact, not touched before): the
+    record keeps all but the lowest clearance (``low``, m) and the quiet time (0 while not touched), and the
+    sample does not finish; the same values as ``contact_events``'s there, bit for bit."""
+    track = carry.contact
+    new = track._replace(clearance=jnp.where(active, low, track.clearance),
+                         quiet=jnp.where(active, jnp.zeros_like(track.quiet), track.quiet))
+    td = carry.touchdown
+    return Contact(jnp.zeros_like(active), jnp.ones_like(low), td._replace(time=t + dt), td), new
+
+
 def contact_start(params: Params, settings: Settings, y: LoopState) -> ContactTrack:
     """The contact record of a sample before its first contact (its lowest foot's clearance at ``y``)."""
     dtype = params.quad.mass.dtype
@@ -140,8 +202,8 @@ def _deck_frame(y: LoopState, deck_offset) -> tuple[Vec3, Vec3, Any]:
 
 
 def contact_events(params: Params, settings: Settings, carry: StepCarry, t: Array, dt: Array, active: Array,
-                   y_next: LoopState, rel_next: tuple[Vec3, Vec3, Vec3], diag: Any, record: bool = False
-                   ) -> tuple[Contact, ContactTrack]:
+                   y_next: LoopState, rel_next: tuple[Vec3, Vec3, Vec3], diag: Any, record: bool = False,
+                   low: Array | None = None) -> tuple[Contact, ContactTrack]:
     """The contact outcomes after the step from ``carry.y`` at ``t`` to ``y_next`` at ``t + dt`` (s).
 
     First contact: the lowest foot's clearance crosses 0 downward (interpolated inside the step as the crossing is);
@@ -150,7 +212,8 @@ def contact_events(params: Params, settings: Settings, carry: StepCarry, t: Arra
     off), the slide (deck-frame displacement from the first-contact position), a foot off the pad, the largest
     drone-deck tilt, tip-over (that tilt past ``tip_angle``) and secured (every foot down, the relative speed below
     ``secure_speed`` for ``secure_time``). The sample finishes (``Contact.crossed``: frozen as ``LANDED`` by
-    ``events.freeze``) ``hold`` after first contact, at tip-over, or at its time limit once it has touched."""
+    ``events.freeze``) ``hold`` after first contact, at tip-over, or at its time limit once it has touched.
+    ``low``: ``lowest_after(params, settings, y_next)`` when the caller has it."""
     c = params.contact
     track = carry.contact
     y = carry.y
@@ -158,7 +221,8 @@ def contact_events(params: Params, settings: Settings, carry: StepCarry, t: Arra
     pos0, vel0, eul0 = ((diag.rel_position, diag.rel_velocity, diag.rel_euler) if record
                         else relative_state(y, settings.deck))
     gear = gear_contact(y_next.quad, y_next.vessel, settings.deck, c.gear)
-    low = lowest_clearance(gear)  # of the feet over the deck (a foot over the sea touches nothing)
+    if low is None:  # of the feet over the deck (a foot over the sea touches nothing); or the caller's, the same
+        low = lowest_clearance(gear)
     before = ~jnp.isfinite(track.first_time)
     hit, frac = crossing(track.clearance, low, jnp.zeros_like(low))
     first = active & before & (hit | (low <= 0))  # (a start in contact touches at once)

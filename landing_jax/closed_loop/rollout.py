@@ -13,17 +13,22 @@ from jax import Array
 from landing_jax import rng
 from landing_jax.airframe.discrete import delay_init, delay_step
 from landing_jax.airframe.motors import motor_step
+from landing_jax.closed_loop import contact as contact_stage
 from landing_jax.closed_loop import estimation
 from landing_jax.closed_loop.contact import (
+    clear_events,
     contact_events,
     contact_start,
+    events_needed,
+    gear_needed,
+    lowest_after,
     needs_substeps,
     relative_state,
     substepped,
     touchdown,
 )
 from landing_jax.closed_loop.events import descent_trigger, freeze
-from landing_jax.closed_loop.pipeline import control_instant, initial_state, vector_field
+from landing_jax.closed_loop.pipeline import control_instant, initial_state, replace_fn, stages, vector_field
 from landing_jax.closed_loop.sampling import disperse, draw_wave_phase, sample_keys, step_noise, with_lines
 from landing_jax.closed_loop.state import (
     RUNNING,
@@ -120,8 +125,24 @@ def step_is_active(params: Params, settings: Settings, carry: StepCarry, i: Arra
     t = i.astype(dtype) * dt
     return (carry.status == RUNNING) & (t + 0.5 * dt < params.mission.time_limit)
 
+def _field(settings: Settings, law: str, gear: bool):
+    """The vector field under ``law``; ``gear=False`` (touchdown contact): its contact stage is ``contact.flow_clear``
+    (the gear not evaluated: for a step that cannot touch, ``contact.gear_needed`` false)."""
+    if gear or not settings.contact:
+        return vector_field(settings, law)
+    return vector_field(settings, law, pipeline=replace_fn(stages(settings), "contact", contact_stage.flow_clear))
+
+
+def gear_lever(settings: Settings) -> bool:
+    """Whether the programs of ``settings`` integrate a step without the gear where it cannot touch and take the
+    short contact outcomes where no sample can have touched (touchdown contact, ``contact.GEAR_LEVER``; read at
+    trace time)."""
+    return bool(settings.contact) and contact_stage.GEAR_LEVER
+
+
 def integrate_step(params: Params, settings: Settings, ctx: SampleContext, carry: StepCarry, i: Array,
-                   law: str | None = None, record: bool = False, substeps: bool = False) -> tuple[LoopState, Any]:
+                   law: str | None = None, record: bool = False, substeps: bool = False,
+                   gear: bool = True) -> tuple[LoopState, Any]:
     """One RK4 step of the closed loop from ``carry.y`` at ``t = i dt``: ``(y_next, diagnostics or None)``.
 
     Under the spectral sea ``params`` must hold its lines (``with_lines``).
@@ -133,6 +154,9 @@ def integrate_step(params: Params, settings: Settings, ctx: SampleContext, carry
     ``law`` as in ``vector_field``: under "rpc" ("rac") a phase-0 (phase-1) sample takes the step that
     "mission", which evaluates both controllers, gives it (the same arithmetic; another compiled program
     can round differently, by float32 round-off).
+
+    ``gear=False`` (touchdown contact, not with ``substeps``): the step without the gear (``contact.flow_clear``),
+    for a sample whose ``contact.gear_needed`` is false; the same numbers as the step with it there.
     """
     params = ctx.params(params)
     dtype = params.quad.mass.dtype
@@ -142,18 +166,18 @@ def integrate_step(params: Params, settings: Settings, ctx: SampleContext, carry
     noise = tuple(noise_scale * n.astype(dtype) for n in step_noise(ctx.noise_key, i, settings.noise_substeps))
     law = law or settings.mode
     if settings.discrete:
-        return _discrete_step(params, settings, ctx, carry, i, t, dt, noise, law, record, substeps)
+        return _discrete_step(params, settings, ctx, carry, i, t, dt, noise, law, record, substeps, gear)
     # A single law leaves the idle controller's state out of the RK4 step: it is held exactly as the
     # zero slope of "mission" holds it (y + 0 = y), and costs nothing.
     idle = {"rpc": "descent", "rac": "approach"}.get(law)
     y = carry.y if idle is None else carry.y._replace(**{idle: None})
     if settings.predictor is not None:  # set by the events stage, not integrated
         y = y._replace(predictor=None)
-    field = vector_field(settings, law)
+    field = _field(settings, law, gear)
 
     def advance(y, t0, h, t_contact, aux):
         args = (params, noise, _wave(params, ctx, carry, t0, h), carry.phase)
-        if settings.contact:  # the contact stage reads the sample's first-contact time
+        if settings.contact and gear:  # the contact stage reads the sample's first-contact time
             args = (*args, {"t_contact": t_contact})
         return rk4_step(field, t0, y, h, args, aux=aux)
 
@@ -170,7 +194,8 @@ def integrate_step(params: Params, settings: Settings, ctx: SampleContext, carry
 
 
 def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry: StepCarry, i: Array, t: Array,
-                   dt: Array, noise: tuple, law: str, record: bool, substeps: bool = False) -> tuple[LoopState, Any]:
+                   dt: Array, noise: tuple, law: str, record: bool, substeps: bool = False,
+                   gear: bool = True) -> tuple[LoopState, Any]:
     """One plant step of the discrete loop (``Settings.discrete``): at a control instant (every
     ``control_period_steps``-th step, the same for every sample: a ``lax.cond``) the controller latches its
     output (``control.control_instant``); the held command passes the delay line (``delay_steps`` plant steps,
@@ -188,7 +213,7 @@ def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry
     y = jax.lax.cond(i % period == 0, instant, lambda y: y, y)
     delay, applied = (y.delay, y.held.command) if settings.delay_steps == 0 else delay_step(y.delay, y.held.command)
     step = {"held": y.held, "applied": applied, "rotors0": y.rotors, "t0": t}
-    if settings.contact:  # the land detector: the controllers' states held after first contact (contact.flow);
+    if settings.contact and gear:  # the land detector: the controllers' states held after first contact (contact.flow);
         # the contact stage reads the sample's first-contact time
         after = t >= carry.contact.first_time
         keep = lambda new, old: jax.tree_util.tree_map(lambda n, o: jnp.where(after, o, n), new, old)  # noqa: E731
@@ -196,7 +221,7 @@ def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry
         step["t_contact"] = carry.contact.first_time
     inner = y._replace(approach=None, descent=None, rotors=None, held=None, delay=None, predictor=None,
                        estimator=None)
-    field = vector_field(settings, law)
+    field = _field(settings, law, gear)
     sub = None
     if substeps:  # the held command, the delay line's output and the rotors' closed form from t over every substep
         def advance(inner, t0, h, t_contact, aux):
@@ -217,7 +242,8 @@ def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry
 
 def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, y_next: LoopState,
                 diag: Any, record: bool = False, approach_only: bool = False,
-                ctx: SampleContext | None = None, sub: Any = None) -> tuple[StepCarry, Any]:
+                ctx: SampleContext | None = None, sub: Any = None, low: Array | None = None,
+                clear: bool = False) -> tuple[StepCarry, Any]:
     """The after-step stages of step ``i``: contact (touchdown), then the events (divergence, freezing and the
     mission's phase switch); ``(carry, out)``.
 
@@ -225,7 +251,9 @@ def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, 
     ``approach_only``: the caller knows every active sample is in phase 0, so none can touch down
     (only phase 1 lands); the touchdown test and its interpolation are left out, which changes nothing.
     ``sub``: the substepped step's ``(Contact, ContactTrack)`` (``integrate_step(..., substeps=True)``), which
-    replace the contact outcomes of the whole step.
+    replace the contact outcomes of the whole step. ``low``: the lowest foot's clearance at ``y_next``
+    (``contact.lowest_after``) when the caller has it; ``clear``: the caller knows ``contact.events_needed`` is
+    false, the short outcomes (``contact.clear_events``, the same numbers) are taken.
     """
     dtype = params.quad.mass.dtype
     dt = jnp.asarray(settings.dt, dtype)
@@ -234,8 +262,13 @@ def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, 
     active = step_is_active(params, settings, carry, i)
     pos1, vel1, eul1 = relative_state(y_next, settings.deck)
     if settings.contact:  # the gear's outcomes; a sample finishes after its hold (contact.contact_events)
-        contact, track = sub if sub is not None else contact_events(params, settings, carry, t, dt, active, y_next,
-                                                                    (pos1, vel1, eul1), diag, record)
+        if sub is not None:
+            contact, track = sub
+        elif clear:
+            contact, track = clear_events(carry, t, dt, active, low)
+        else:
+            contact, track = contact_events(params, settings, carry, t, dt, active, y_next, (pos1, vel1, eul1), diag,
+                                            record, low)
         carry, advance = freeze(params, carry._replace(contact=track), t, dt, active, y_next, contact)
     else:
         contact = touchdown(params, settings, carry, t, dt, active, y_next, (pos1, vel1, eul1), diag, record,
@@ -262,6 +295,27 @@ def make_stepper(params: Params, settings: Settings, seed: Array, index: Array, 
     def step(carry: StepCarry, i):
         y_next, diag = integrate_step(params, settings, ctx, carry, i, record=record)
         return finish_step(params, settings, carry, i, y_next, diag, record, ctx=ctx)
+
+    if gear_lever(settings):  # the gear where it may touch, the full outcomes where one may have (the sample's own)
+        dtype = params.quad.mass.dtype
+
+        def finish(carry: StepCarry, i, y_next, diag):
+            low = lowest_after(params, settings, y_next)
+            need = events_needed(carry, step_is_active(params, settings, carry, i), low)
+            return jax.lax.cond(
+                need, lambda: finish_step(params, settings, carry, i, y_next, diag, record, ctx=ctx, low=low),
+                lambda: finish_step(params, settings, carry, i, y_next, diag, record, ctx=ctx, low=low, clear=True))
+
+        def with_gear(carry: StepCarry, i):
+            return finish(carry, i, *integrate_step(params, settings, ctx, carry, i, record=record))
+
+        def without(carry: StepCarry, i):
+            return finish(carry, i, *integrate_step(params, settings, ctx, carry, i, record=record, gear=False))
+
+        def step(carry: StepCarry, i):
+            dt = jnp.asarray(settings.dt, dtype)
+            near = step_is_active(params, settings, carry, i) & gear_needed(params, settings, carry, dt)
+            return jax.lax.cond(near, with_gear, without, carry, i)
 
     if settings.contact and settings.contact_substeps > 1:  # the sample's own choice (under vmap: both, selected)
         coarse = step
@@ -325,23 +379,64 @@ def rollout_batch(params: Params, settings: Settings, seed: Array, indices: Arra
     n_blocks = -(-settings.n_steps // block)
     per_sample = functools.partial(jax.vmap, in_axes=(0, None, 0))
 
-    def integrate(law):
+    def integrate(law, gear=True):
         def run(carry, i):
-            return per_sample(lambda s, i, c: integrate_step(params, settings, c, s, i, law)[0])(carry, i, ctx)
+            return per_sample(lambda s, i, c: integrate_step(params, settings, c, s, i, law, gear=gear)[0])(
+                carry, i, ctx)
         return run
 
-    def finish(approach_only):
+    def finish(approach_only, low=None, clear=False):
         if settings.predictor is not None and settings.predictor.kind == "oracle":  # it reads the sample's waves
             def run(carry, i, y_next):
-                return jax.vmap(lambda s, i, y, c: finish_step(params, settings, s, i, y, None,
-                                                               approach_only=approach_only, ctx=c)[0],
-                                in_axes=(0, None, 0, 0))(carry, i, y_next, ctx)
+                return jax.vmap(lambda s, i, y, c, lo: finish_step(params, settings, s, i, y, None,
+                                                                   approach_only=approach_only, ctx=c, low=lo,
+                                                                   clear=clear)[0],
+                                in_axes=(0, None, 0, 0, 0))(carry, i, y_next, ctx, low)
+            return run
+
+        if low is not None:  # the lowest clearance after the step, the gear's lever (below)
+            def run(carry, i, y_next):
+                return jax.vmap(lambda s, i, y, lo: finish_step(params, settings, s, i, y, None,
+                                                                approach_only=approach_only, low=lo, clear=clear)[0],
+                                in_axes=(0, None, 0, 0))(carry, i, y_next, low)
             return run
 
         def run(carry, i, y_next):
             return per_sample(lambda s, i, y: finish_step(params, settings, s, i, y, None,
                                                           approach_only=approach_only)[0])(carry, i, y_next)
         return run
+
+    if gear_lever(settings):
+        # The gear (contact.flow) only in the steps where some active sample may touch (contact.gear_needed), and
+        # the full contact outcomes only where some may have touched (contact.events_needed): branches for the whole
+        # batch; inside the gear's branch each sample keeps the step it chose itself (a select, as the substeps),
+        # so that its result does not depend on its batch-mates.
+        plain_integrate, plain_finish = integrate, finish
+        dtype = params.quad.mass.dtype
+
+        def integrate(law):
+            clear = plain_integrate(law, gear=False)
+
+            def run(carry, i):
+                dt = jnp.asarray(settings.dt, dtype)
+                near = jax.vmap(lambda s: step_is_active(params, settings, s, i)
+                                & gear_needed(params, settings, s, dt))(carry)
+
+                def both(carry, i):
+                    y_gear, y_clear = plain_integrate(law)(carry, i), clear(carry, i)
+                    return jax.vmap(lambda n, g, c: jax.tree_util.tree_map(lambda u, v: jnp.where(n, u, v), g, c))(
+                        near, y_gear, y_clear)
+
+                return jax.lax.cond(jnp.any(near), both, clear, carry, i)
+            return run
+
+        def finish(approach_only):
+            def run(carry, i, y_next):
+                low = jax.vmap(lambda y: lowest_after(params, settings, y))(y_next)
+                need = jax.vmap(lambda s, lo: events_needed(s, step_is_active(params, settings, s, i), lo))(carry, low)
+                return jax.lax.cond(jnp.any(need), plain_finish(approach_only, low),
+                                    plain_finish(approach_only, low, clear=True), carry, i, y_next)
+            return run
 
     def hold(carry, i):
         return carry.y

@@ -125,12 +125,22 @@ SUBSTEP_REACH_M = 0.25
 
 
 def may_touch(quad: QuadState, vessel: VesselState, deck_offset: tuple[float, float, float] | None,
-              gear: GearParams, dt: Array) -> Array:
-    """() bool: a foot may reach the deck during the step of ``dt`` s from this state (``SUBSTEP_BAND_M``), or
-    touches it now; the feet beyond the deck's radius plus ``SUBSTEP_REACH_M`` do not count."""
-    wide = gear_contact(quad, vessel, deck_offset, gear._replace(deck_radius=gear.deck_radius + SUBSTEP_REACH_M))
+              gear: GearParams, dt: Array, band: float = SUBSTEP_BAND_M, reach: float = SUBSTEP_REACH_M) -> Array:
+    """() bool: a foot may reach the deck during the step of ``dt`` s from this state (its clearance, carried on
+    at twice its closing speed over ``dt``, below ``band`` m), or touches it now; the feet beyond the deck's radius
+    plus ``reach`` m do not count. The defaults are the substep band; ``GEAR_MARGIN_M`` for both gives the test
+    of the gear's evaluation (docs/model/contact.md, "When the gear is evaluated")."""
+    wide = gear_contact(quad, vessel, deck_offset, gear._replace(deck_radius=gear.deck_radius + reach))
     ahead = wide.clearance + 2.0 * dt * jnp.minimum(wide.normal_speed, 0.0)
-    return jnp.any(wide.on_deck & (ahead < SUBSTEP_BAND_M))
+    return jnp.any(wide.on_deck & (ahead < band))
+
+
+# When the gear is evaluated (docs/model/contact.md): a sample that has not touched and whose feet are all farther
+# than GEAR_MARGIN_M from the deck (carried on at twice their closing speed over the step), or beyond the deck's
+# radius plus GEAR_MARGIN_M, feels no gear force anywhere inside its RK4 step: an RK4 stage's state is the step's
+# start plus at most a step's motion (a foot would need 200 m/s at 2.5 ms, or an acceleration of 5000 m/s^2 over
+# 20 ms, to close it), so its step is integrated without the gear (force and torque exactly 0, thrust factor 1).
+GEAR_MARGIN_M = 1.0
 
 
 def lowest_clearance(contact: GearContact) -> Array:

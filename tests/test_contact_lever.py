@@ -1,0 +1,155 @@
+"""When the gear is evaluated (docs/model/contact.md, "When the gear is evaluated"): the loop integrates a step
+without the gear where a sample cannot touch during it (``contact.flow_clear``, ``contact.gear_needed`` false), and
+takes the short contact outcomes where no sample can have touched (``contact.clear_events``); both must give the
+numbers of the full contact stage bit for bit. The references are the programs that evaluate the gear and the full
+outcomes at every step (``contact.GEAR_LEVER = False``, read at trace time), on small batches that approach, touch,
+bounce and slide; and the batch independence of a sample's result under the batch-level branches.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from landing_jax import bench
+from landing_jax import config as cfg
+from landing_jax.closed_loop import build
+from landing_jax.closed_loop import contact as contact_stage
+
+jax.config.update("jax_enable_x64", True)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The paper's vehicle descending (RAC) from a 1.6 m hover onto Table 2's sea state 6 in wind condition 1: about
+# 0.15 s with every foot more than GEAR_MARGIN_M above the deck, first contacts at 0.43-0.44 s, every sample lifts
+# off (bounces) and slides, and is secured within the 1 s hold.
+DROP = ["simulation.mode=rac", "simulation.duration_s=2.0", "vessel.sea_state=6", "wind.condition=1",
+        "initial.hover_height_m=1.6", "touchdown.model=contact", "touchdown.hold_s=1.0"]
+
+# The bench's realistic record (the Iris, 400 Hz discrete loop with a 5 ms latency, 2.5 ms steps, contact), float32,
+# as a mission whose samples descend at different times (a dwell trigger in turbulence): while some land, the others
+# still hover 1.6 m above the deck, so the batch passes through steps with near and far samples mixed.
+MIXED = [*bench.REALISTIC_OVERRIDES, 'simulation.dtype="float32"', 'simulation.mode="mission"',
+         "simulation.duration_s=2.5", 'mission.descent_trigger="dwell"', "mission.dwell_tolerance_m=0.3",
+         "mission.dwell_time_s=0.1", "mission.dwell_timeout_s=1.2",
+         "controller.rpc.position_setpoint_m=[0.3, 0.0, 1.6]", "initial.hover_height_m=1.6", "wind.sigma=8.0",
+         "vessel.sea_state=6", "touchdown.hold_s=0.5"]
+
+CASES = {
+    "float32, 20 ms with 5 substeps": [*DROP, "simulation.dtype=float32", "simulation.dt_s=0.02"],
+    "float32, the realistic record's loop": MIXED,
+}
+
+
+@contextlib.contextmanager
+def lever(on: bool):
+    """``contact.GEAR_LEVER`` set to ``on`` while programs are traced inside."""
+    before = contact_stage.GEAR_LEVER
+    contact_stage.GEAR_LEVER = on
+    try:
+        yield
+    finally:
+        contact_stage.GEAR_LEVER = before
+
+
+def model(overrides):
+    """``(params, settings)`` of the default configuration with ``overrides``."""
+    return build(cfg.load_config(None, overrides=list(overrides)))
+
+
+def program(settings, on=True):
+    """``f(params, indices) -> Outcome``: ``rollout_batch`` traced with the lever ``on`` or off."""
+    from landing_jax.closed_loop.rollout import rollout_batch
+
+    fn = jax.jit(lambda p, idx: rollout_batch(p, settings, jnp.uint32(3), idx))
+
+    def run(params, indices):
+        with lever(on):
+            return jax.device_get(fn(params, jnp.asarray(indices, jnp.int32)))
+    return run
+
+
+def batch(params, settings, indices, on=True):
+    """``rollout_batch`` of ``indices`` (NumPy leaves), traced with the lever ``on`` or off."""
+    return program(settings, on)(params, indices)
+
+
+def assert_bitwise(a, b):
+    """Every leaf equal bit for bit (NaN where NaN, the sign of zeros included)."""
+    leaves_a, tree_a = jax.tree_util.tree_flatten_with_path(a)
+    leaves_b, tree_b = jax.tree_util.tree_flatten(b)
+    assert tree_a == tree_b
+    for (path, x), y in zip(leaves_a, leaves_b):
+        x, y = np.asarray(x), np.asarray(y)
+        assert x.dtype == y.dtype and x.shape == y.shape, jax.tree_util.keystr(path)
+        assert np.array_equal(x.view(np.uint8), y.view(np.uint8)), jax.tree_util.keystr(path)
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def lever_pair(request):
+    """One case's batch of 8 with the lever on and off, and its model."""
+    params, settings = model(CASES[request.param])
+    indices = np.arange(8)
+    return request.param, params, settings, batch(params, settings, indices, True), batch(params, settings, indices,
+                                                                                            False)
+
+
+def test_the_gear_skipped_where_clear_changes_nothing_bitwise(lever_pair):
+    """The outcomes with the gear evaluated only where it may touch equal those with it evaluated at every step, bit
+    for bit: status, the touchdown record, every ContactTrack field, the final state, the end time. The batch
+    really starts clear of the deck (no sample needs the gear at step 0), touches, bounces and slides."""
+    from landing_jax.closed_loop.rollout import sample_start
+
+    name, params, settings, on, off = lever_pair
+    assert_bitwise(on, off)
+    c = on.contact
+    assert np.all(on.status == 1) and np.all(np.isfinite(c.first_time))
+    assert np.all(c.first_time > 0.3) and np.any(c.lifted) and np.all(c.slide > 0)
+    dt = jnp.asarray(settings.dt, params.quad.mass.dtype)
+
+    @jax.jit
+    def needed(p):
+        start = jax.vmap(lambda i: sample_start(p, settings, jnp.uint32(3), i)[1])(jnp.arange(8, dtype=jnp.int32))
+        return jax.vmap(lambda s: contact_stage.gear_needed(p, settings, s, dt))(start)
+
+    assert not np.any(needed(params))
+    if settings.contact_substeps > 1:
+        assert settings.contact_substeps == 5
+
+
+def test_a_samples_result_does_not_depend_on_its_batch_mates():
+    """Under the lever's batch-level branches (the gear for all where one sample may touch, then each keeps its own
+    choice) a sample's outcome in a batch of 1 equals its outcome in a batch of 8 whose mates descend and land at
+    other times, bit for bit (the realistic record's loop, float32)."""
+    params, settings = model(MIXED)
+    mates = batch(params, settings, np.arange(8))
+    # the mates land at different times: steps with some samples in contact and others hovering clear of the deck
+    assert np.ptp(mates.contact.first_time) > 0.2 and np.all(mates.status == 1)
+    one = program(settings)
+    for k in (int(np.argmin(mates.contact.first_time)), int(np.argmax(mates.contact.first_time))):
+        alone = one(params, np.array([k]))
+        assert_bitwise(jax.tree_util.tree_map(lambda x: x[0], alone),
+                       jax.tree_util.tree_map(lambda x, k=k: x[k], mates))
+
+
+def test_rollout_with_the_lever_equals_rollout_without():
+    """``rollout`` (``make_stepper``: the sample's own ``lax.cond`` between the step with and without the gear, and
+    between the full and the short outcomes) with the lever on and off, bit for bit, with its recorded history
+    (the gear's foot forces included), at 20 ms with 5 substeps near and in contact, float64."""
+    from landing_jax.closed_loop import rollout
+
+    params, settings = model([*DROP, "simulation.dtype=float64", "simulation.dt_s=0.02"])
+    runs = []
+    for on in (True, False):
+        with lever(on):
+            runs.append(jax.device_get(jax.jit(lambda p: rollout(p, settings, jnp.uint32(3), jnp.int32(2),
+                                                                 record=True))(params)))
+    assert_bitwise(runs[0], runs[1])
+    (out, (states, diag)), _ = runs
+    assert int(out.status) == 1 and bool(out.contact.lifted)
+    assert np.max(np.asarray(diag.foot_force)) > 0 and np.asarray(diag.foot_force)[0].max() == 0
