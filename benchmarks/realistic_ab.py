@@ -11,7 +11,10 @@ Programs (``mission_w1_ss2``, float32, fixed horizon of ``steps`` plant steps, `
   400 Hz with zero-order hold, 2.5 ms steps (12000 per mission);
 * ``+latency``: ``control.latency_s = bench.REALISTIC_LATENCY_S`` (the delay line);
 * ``+contact``: ``touchdown.model = "contact"`` (the ``realistic`` record: ``bench.REALISTIC_OVERRIDES``);
-* ``+<sensing>`` (with ``--sensing``): the [sensing] preset's filter on top.
+* ``+<sensing>`` (with ``--sensing``): the [sensing] preset's filter on top;
+* ``+contact, gear always`` (with ``--gear-always``): ``+contact`` traced with ``contact.GEAR_LEVER = False``, the
+  gear and the full contact outcomes at every step (the program before the gear's lever, docs/model/contact.md
+  "When the gear is evaluated"), timed in the same rounds; its stage is measured against ``+latency``.
 
 Prints per program the cost of a plant step, missions/s (``batch * steps / run_s / mission_steps``) and their
 ratios to the paper's and to the program before (the stage's own cost), with the CPU and the load average.
@@ -47,41 +50,64 @@ def main(argv=None) -> dict:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--sensing", default=None, help='a [sensing] preset to add last, e.g. "rtk"')
+    ap.add_argument("--gear-always", action="store_true",
+                    help="also time +contact with the gear evaluated at every step (contact.GEAR_LEVER off)")
     args = ap.parse_args(argv)
 
+    import jax
+    import jax.numpy as jnp
     import numpy as np
 
     from benchmarks import _ab
     from landing_jax import bench
     from landing_jax.closed_loop import RUNNING
+    from landing_jax.closed_loop import contact as contact_stage
     from landing_jax.montecarlo import engine
     from landing_jax.montecarlo.study import load_study
 
     print(_ab.machine(), flush=True)
     idx = np.arange(args.batch, dtype=np.int32)
     programs, mission_steps = {}, {}
-    for name, sets in stages(args.sensing).items():
+    plan = stages(args.sensing)
+    if args.gear_always:  # compiled first, alone in the engine's caches (its settings are +contact's)
+        plan = {"+contact, gear always": plan["+contact"], **plan}
+    for name, sets in plan.items():
         study = load_study(None, ['simulation.dtype="float32"', *sets])
         scenario = next(s for s in study.scenarios if s.name == bench.SCENARIO)
         params, settings = engine.scenario_model(scenario, mode="mission")
         fixed = bench._with_time_limit(params, args.steps * settings.dt)
-        _, compile_s = engine.executable(fixed, settings, engine.padded_size(args.batch))
-        out = engine.run_batch(fixed, settings, bench.SEED, idx)  # warm-up, and the full-horizon check
-        full = bool(np.all(np.asarray(out.status) == RUNNING))
-        programs[name] = lambda fixed=fixed, settings=settings: engine.run_batch(fixed, settings, bench.SEED, idx)
+        always = name == "+contact, gear always"
+        contact_stage.GEAR_LEVER = not always
+        size = engine.padded_size(args.batch)
+        fn, compile_s = engine.executable(fixed, settings, size)
+        contact_stage.GEAR_LEVER = True
+        if always:  # kept here, out of the caches (the lever's program has the same key)
+            engine._EXECUTABLES.clear()
+            engine.compiled_batch.cache_clear()
+            padded = jax.device_put(engine.padded(idx, size), engine.sample_shardings(size)[1])
+            seed = jnp.asarray(bench.SEED, jnp.uint32)
+            run = lambda fn=fn, fixed=fixed, padded=padded, seed=seed: jax.device_get(fn(fixed, seed, padded))  # noqa: E731
+        else:
+            run = lambda fixed=fixed, settings=settings: engine.run_batch(fixed, settings, bench.SEED, idx)  # noqa: E731
+        out = run()  # warm-up, and the full-horizon check
+        full = bool(np.all(np.asarray(out.status)[: args.batch] == RUNNING))
+        programs[name] = run
         mission_steps[name] = settings.n_steps
         print(f"{name}: dt {1e3 * settings.dt:g} ms, {settings.n_steps} steps per mission, compile {compile_s:.1f} s, "
               f"full horizon {full}", flush=True)
     times = _ab.alternate(programs, args.rounds, echo=lambda line: print(line, flush=True))
     steps = _ab.report(times, args.batch * args.steps, baseline="paper")
     missions = _ab.rates(times, {n: args.batch * args.steps / mission_steps[n] for n in programs})
-    names = list(programs)
-    for k, name in enumerate(names):
+    names = [n for n in plan if n != "+contact, gear always"]
+    previous = {names[k]: names[k - 1] for k in range(2, len(names))}
+    if args.gear_always:
+        previous["+contact, gear always"] = "+latency"
+    for name in plan:
         (mb, mm), (pb, pm) = missions[name], missions["paper"]
         line = (f"{name}: {mm:.4g} missions/s (median; best {mb:.4g}), {mm / pm:.3f}x the paper's (best "
                 f"{mb / pb:.3f}x); plant step {steps['paper'][1] / steps[name][1]:.3f}x the paper's")
-        if k > 1:
-            before = names[k - 1]
+        if name in previous:
+            before = previous[name]
             line += f"; this stage: {100 * (steps[before][1] / steps[name][1] - 1):+.1f} % per plant step"
         print(line)
     return dict(steps=steps, missions=missions)

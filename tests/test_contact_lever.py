@@ -153,3 +153,55 @@ def test_rollout_with_the_lever_equals_rollout_without():
     (out, (states, diag)), _ = runs
     assert int(out.status) == 1 and bool(out.contact.lifted)
     assert np.max(np.asarray(diag.foot_force)) > 0 and np.asarray(diag.foot_force)[0].max() == 0
+
+
+def test_the_clear_step_and_outcomes_are_the_full_ones_where_the_gear_is_clear():
+    """One step of the loop from 24 states of the drop, the drone moved from 1.6 m below (on the deck) to 1.6 m above
+    its hover: where ``gear_needed`` is false the step without the gear (``flow_clear``) equals the step with it, and
+    where ``events_needed`` is false the short outcomes (``clear_events``) equal ``contact_events``'s, bit for bit;
+    where the gear touches, the two steps differ (the comparison sees the gear)."""
+    from landing_jax.closed_loop.contact import (
+        clear_events,
+        contact_events,
+        contact_start,
+        events_needed,
+        gear_needed,
+        lowest_after,
+        relative_state,
+    )
+    from landing_jax.closed_loop.rollout import integrate_step, sample_start, step_is_active
+
+    params, settings = model([*DROP, "simulation.dtype=float64", "simulation.dt_s=0.0025"])
+    shifts = jnp.linspace(-1.6, 1.6, 24)
+
+    @jax.jit
+    def one_step(p):
+        def one(k, dz):
+            ctx, carry = sample_start(p, settings, jnp.uint32(3), k)
+            q = carry.y.quad
+            y = carry.y._replace(quad=q._replace(position=q.position._replace(z=q.position.z + dz)))
+            carry = carry._replace(y=y, contact=contact_start(p, settings, y))
+            i = jnp.int32(40)
+            dt = jnp.asarray(settings.dt, jnp.float64)
+            t = i.astype(jnp.float64) * dt
+            full, _ = integrate_step(p, settings, ctx, carry, i)
+            clear, _ = integrate_step(p, settings, ctx, carry, i, gear=False)
+            active = step_is_active(p, settings, carry, i)
+            low = lowest_after(p, settings, full)
+            events = contact_events(p, settings, carry, t, dt, active, full, relative_state(full, settings.deck), None)
+            short = clear_events(carry, t, dt, active, low)
+            return (gear_needed(p, settings, carry, dt), events_needed(carry, active, low), full, clear, events,
+                    short, carry.contact.clearance)
+        return jax.vmap(one)(jnp.arange(24, dtype=jnp.int32), shifts)
+
+    near, need, full, clear, events, short, start = jax.device_get(one_step(params))
+    far, calm = ~near, ~need
+    assert far.sum() >= 8 and calm.sum() >= 8 and need.sum() >= 2
+    pick = lambda tree, m: jax.tree_util.tree_map(lambda x: np.asarray(x)[m], tree)  # noqa: E731
+    assert_bitwise(pick(full, far), pick(clear, far))
+    (contact, track), (contact_s, track_s) = events, short
+    assert_bitwise(pick((contact.crossed, contact.frac, contact.now.time, contact.touchdown, track), calm),
+                   pick((contact_s.crossed, contact_s.frac, contact_s.now.time, contact_s.touchdown, track_s), calm))
+    touching = start < 0  # a foot in the deck at the step's start: the gear pushes throughout the step
+    assert touching.sum() >= 2
+    assert np.all(np.asarray(full.quad.velocity.z)[touching] != np.asarray(clear.quad.velocity.z)[touching])
