@@ -165,14 +165,16 @@ def test_the_clear_step_and_outcomes_are_the_full_ones_where_the_gear_is_clear()
         contact_events,
         contact_start,
         events_needed,
+        gear_after,
         gear_needed,
-        lowest_after,
         relative_state,
     )
     from landing_jax.closed_loop.rollout import integrate_step, sample_start, step_is_active
+    from landing_jax.physics.contact import GEAR_MARGIN_M, gear_contact, lowest_clearance, may_touch
 
     params, settings = model([*DROP, "simulation.dtype=float64", "simulation.dt_s=0.0025"])
-    shifts = jnp.linspace(-1.6, 1.6, 24)
+    # the feet hover 1.55 m above the deck: 4 states with them 1-7 cm in it, 20 from 0.15 m to 3.15 m above it
+    shifts = jnp.concatenate([jnp.linspace(-1.62, -1.56, 4), jnp.linspace(-1.4, 1.6, 20)])
 
     @jax.jit
     def one_step(p):
@@ -180,28 +182,35 @@ def test_the_clear_step_and_outcomes_are_the_full_ones_where_the_gear_is_clear()
             ctx, carry = sample_start(p, settings, jnp.uint32(3), k)
             q = carry.y.quad
             y = carry.y._replace(quad=q._replace(position=q.position._replace(z=q.position.z + dz)))
-            carry = carry._replace(y=y, contact=contact_start(p, settings, y))
+            carry = carry._replace(y=y, contact=contact_start(p, settings, y), gear_near=gear_after(p, settings, y)[1])
+            # gear_after's pair from one evaluation of the feet is the lowest clearance and may_touch of the gear's
+            # own evaluations
+            gear = p.contact.gear
+            separate = (lowest_clearance(gear_contact(y.quad, y.vessel, settings.deck, gear)),
+                        may_touch(y.quad, y.vessel, settings.deck, gear, jnp.asarray(settings.dt, jnp.float64),
+                                  band=GEAR_MARGIN_M, reach=GEAR_MARGIN_M))
             i = jnp.int32(40)
             dt = jnp.asarray(settings.dt, jnp.float64)
             t = i.astype(jnp.float64) * dt
             full, _ = integrate_step(p, settings, ctx, carry, i)
             clear, _ = integrate_step(p, settings, ctx, carry, i, gear=False)
             active = step_is_active(p, settings, carry, i)
-            low = lowest_after(p, settings, full)
+            low = gear_after(p, settings, full)[0]
             events = contact_events(p, settings, carry, t, dt, active, full, relative_state(full, settings.deck), None)
             short = clear_events(carry, t, dt, active, low)
             return (gear_needed(p, settings, carry, dt), events_needed(carry, active, low), full, clear, events,
-                    short, carry.contact.clearance)
+                    short, carry.contact.clearance, (gear_after(p, settings, y), separate))
         return jax.vmap(one)(jnp.arange(24, dtype=jnp.int32), shifts)
 
-    near, need, full, clear, events, short, start = jax.device_get(one_step(params))
+    near, need, full, clear, events, short, start, (together, separate) = jax.device_get(one_step(params))
+    assert_bitwise(together, separate)
     far, calm = ~near, ~need
-    assert far.sum() >= 8 and calm.sum() >= 8 and need.sum() >= 2
+    assert far.sum() >= 8 and calm.sum() >= 8 and need.sum() >= 4
     pick = lambda tree, m: jax.tree_util.tree_map(lambda x: np.asarray(x)[m], tree)  # noqa: E731
     assert_bitwise(pick(full, far), pick(clear, far))
     (contact, track), (contact_s, track_s) = events, short
     assert_bitwise(pick((contact.crossed, contact.frac, contact.now.time, contact.touchdown, track), calm),
                    pick((contact_s.crossed, contact_s.frac, contact_s.now.time, contact_s.touchdown, track_s), calm))
     touching = start < 0  # a foot in the deck at the step's start: the gear pushes throughout the step
-    assert touching.sum() >= 2
+    assert touching.sum() == 4
     assert np.all(np.asarray(full.quad.velocity.z)[touching] != np.asarray(clear.quad.velocity.z)[touching])

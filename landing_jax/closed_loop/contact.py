@@ -23,6 +23,7 @@ from landing_jax.closed_loop.state import (
 from landing_jax.control.common import safe_norm
 from landing_jax.physics.contact import (
     GEAR_MARGIN_M,
+    clearance_ahead,
     gear_contact,
     lowest_clearance,
     may_touch,
@@ -153,16 +154,26 @@ def flow_clear(settings: Settings, s: dict) -> dict:
 def gear_needed(params: Params, settings: Settings, carry: StepCarry, dt: Array) -> Array:
     """() bool: the step of ``dt`` s from ``carry`` evaluates the gear: the sample has touched, or a foot within the
     deck's radius plus ``GEAR_MARGIN_M`` comes within ``GEAR_MARGIN_M`` of the deck at twice its closing speed
-    over the step (``physics.contact.may_touch``). Where false, ``flow_clear`` is ``flow``."""
+    over the step (``physics.contact.may_touch``; ``carry.gear_near``, computed after the step before by
+    ``gear_after``, where the carry has it). Where false, ``flow_clear`` is ``flow``."""
     touched = jnp.isfinite(carry.contact.first_time)
+    if carry.gear_near is not None:
+        return touched | carry.gear_near
     return touched | may_touch(carry.y.quad, carry.y.vessel, settings.deck, params.contact.gear, dt,
                                band=GEAR_MARGIN_M, reach=GEAR_MARGIN_M)
 
 
+def gear_after(params: Params, settings: Settings, y_next: LoopState) -> tuple[Array, Array]:
+    """``(low, near)`` at ``y_next``: the lowest clearance over the deck of the feet (() m,
+    ``physics.contact.lowest_clearance``) and the test of ``gear_needed`` for the step from it (() bool,
+    ``may_touch`` with ``GEAR_MARGIN_M``), from one evaluation of the feet (``physics.contact.clearance_ahead``)."""
+    dt = jnp.asarray(settings.dt, params.quad.mass.dtype)
+    return clearance_ahead(y_next.quad, y_next.vessel, settings.deck, params.contact.gear, dt)
+
+
 def lowest_after(params: Params, settings: Settings, y_next: LoopState) -> Array:
-    """() m: the lowest clearance over the deck of the feet at ``y_next`` (``physics.contact.lowest_clearance``:
-    the clearances of (C1) alone; XLA leaves out the rest of the gear's evaluation)."""
-    return lowest_clearance(gear_contact(y_next.quad, y_next.vessel, settings.deck, params.contact.gear))
+    """() m: the lowest clearance over the deck of the feet at ``y_next`` (``gear_after``'s first)."""
+    return gear_after(params, settings, y_next)[0]
 
 
 def events_needed(carry: StepCarry, active: Array, low: Array) -> Array:

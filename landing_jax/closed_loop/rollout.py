@@ -20,8 +20,8 @@ from landing_jax.closed_loop.contact import (
     contact_events,
     contact_start,
     events_needed,
+    gear_after,
     gear_needed,
-    lowest_after,
     needs_substeps,
     relative_state,
     substepped,
@@ -90,6 +90,8 @@ def sample_start(params: Params, settings: Settings, seed: Array, index: Array) 
         carry0 = carry0._replace(y=carry0.y._replace(predictor=init_state(settings.predictor, dtype)))
     if settings.contact:
         carry0 = carry0._replace(contact=contact_start(params, settings, carry0.y))
+    if gear_lever(settings):  # whether the first step evaluates the gear (contact.gear_needed)
+        carry0 = carry0._replace(gear_near=gear_after(params, settings, carry0.y)[1])
     return ctx, carry0
 
 
@@ -242,7 +244,7 @@ def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry
 
 def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, y_next: LoopState,
                 diag: Any, record: bool = False, approach_only: bool = False,
-                ctx: SampleContext | None = None, sub: Any = None, low: Array | None = None,
+                ctx: SampleContext | None = None, sub: Any = None, gear_next: tuple[Array, Array] | None = None,
                 clear: bool = False) -> tuple[StepCarry, Any]:
     """The after-step stages of step ``i``: contact (touchdown), then the events (divergence, freezing and the
     mission's phase switch); ``(carry, out)``.
@@ -251,9 +253,9 @@ def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, 
     ``approach_only``: the caller knows every active sample is in phase 0, so none can touch down
     (only phase 1 lands); the touchdown test and its interpolation are left out, which changes nothing.
     ``sub``: the substepped step's ``(Contact, ContactTrack)`` (``integrate_step(..., substeps=True)``), which
-    replace the contact outcomes of the whole step. ``low``: the lowest foot's clearance at ``y_next``
-    (``contact.lowest_after``) when the caller has it; ``clear``: the caller knows ``contact.events_needed`` is
-    false, the short outcomes (``contact.clear_events``, the same numbers) are taken.
+    replace the contact outcomes of the whole step. ``gear_next``: ``contact.gear_after(y_next)`` (the lowest
+    foot's clearance and the next step's ``gear_needed`` test) when the caller has it; ``clear``: the caller knows
+    ``contact.events_needed`` is false, the short outcomes (``contact.clear_events``, the same numbers) are taken.
     """
     dtype = params.quad.mass.dtype
     dt = jnp.asarray(settings.dt, dtype)
@@ -262,6 +264,9 @@ def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, 
     active = step_is_active(params, settings, carry, i)
     pos1, vel1, eul1 = relative_state(y_next, settings.deck)
     if settings.contact:  # the gear's outcomes; a sample finishes after its hold (contact.contact_events)
+        if carry.gear_near is not None and gear_next is None:  # the gear's lever: the next step's test
+            gear_next = gear_after(params, settings, y_next)
+        low = None if gear_next is None else gear_next[0]
         if sub is not None:
             contact, track = sub
         elif clear:
@@ -269,7 +274,10 @@ def finish_step(params: Params, settings: Settings, carry: StepCarry, i: Array, 
         else:
             contact, track = contact_events(params, settings, carry, t, dt, active, y_next, (pos1, vel1, eul1), diag,
                                             record, low)
-        carry, advance = freeze(params, carry._replace(contact=track), t, dt, active, y_next, contact)
+        carry = carry._replace(contact=track)
+        if carry.gear_near is not None:
+            carry = carry._replace(gear_near=jnp.where(active, gear_next[1], carry.gear_near))
+        carry, advance = freeze(params, carry, t, dt, active, y_next, contact)
     else:
         contact = touchdown(params, settings, carry, t, dt, active, y_next, (pos1, vel1, eul1), diag, record,
                             approach_only)
@@ -300,11 +308,13 @@ def make_stepper(params: Params, settings: Settings, seed: Array, index: Array, 
         dtype = params.quad.mass.dtype
 
         def finish(carry: StepCarry, i, y_next, diag):
-            low = lowest_after(params, settings, y_next)
-            need = events_needed(carry, step_is_active(params, settings, carry, i), low)
+            gear_next = gear_after(params, settings, y_next)
+            need = events_needed(carry, step_is_active(params, settings, carry, i), gear_next[0])
             return jax.lax.cond(
-                need, lambda: finish_step(params, settings, carry, i, y_next, diag, record, ctx=ctx, low=low),
-                lambda: finish_step(params, settings, carry, i, y_next, diag, record, ctx=ctx, low=low, clear=True))
+                need, lambda: finish_step(params, settings, carry, i, y_next, diag, record, ctx=ctx,
+                                          gear_next=gear_next),
+                lambda: finish_step(params, settings, carry, i, y_next, diag, record, ctx=ctx, gear_next=gear_next,
+                                    clear=True))
 
         def with_gear(carry: StepCarry, i):
             return finish(carry, i, *integrate_step(params, settings, ctx, carry, i, record=record))
@@ -385,20 +395,21 @@ def rollout_batch(params: Params, settings: Settings, seed: Array, indices: Arra
                 carry, i, ctx)
         return run
 
-    def finish(approach_only, low=None, clear=False):
+    def finish(approach_only, gear_next=None, clear=False):
         if settings.predictor is not None and settings.predictor.kind == "oracle":  # it reads the sample's waves
             def run(carry, i, y_next):
-                return jax.vmap(lambda s, i, y, c, lo: finish_step(params, settings, s, i, y, None,
-                                                                   approach_only=approach_only, ctx=c, low=lo,
-                                                                   clear=clear)[0],
-                                in_axes=(0, None, 0, 0, 0))(carry, i, y_next, ctx, low)
+                return jax.vmap(lambda s, i, y, c, g: finish_step(params, settings, s, i, y, None,
+                                                                  approach_only=approach_only, ctx=c, gear_next=g,
+                                                                  clear=clear)[0],
+                                in_axes=(0, None, 0, 0, 0))(carry, i, y_next, ctx, gear_next)
             return run
 
-        if low is not None:  # the lowest clearance after the step, the gear's lever (below)
+        if gear_next is not None:  # the gear's lever (below): contact.gear_after at the step's end
             def run(carry, i, y_next):
-                return jax.vmap(lambda s, i, y, lo: finish_step(params, settings, s, i, y, None,
-                                                                approach_only=approach_only, low=lo, clear=clear)[0],
-                                in_axes=(0, None, 0, 0))(carry, i, y_next, low)
+                return jax.vmap(lambda s, i, y, g: finish_step(params, settings, s, i, y, None,
+                                                               approach_only=approach_only, gear_next=g,
+                                                               clear=clear)[0],
+                                in_axes=(0, None, 0, 0))(carry, i, y_next, gear_next)
             return run
 
         def run(carry, i, y_next):
@@ -432,10 +443,11 @@ def rollout_batch(params: Params, settings: Settings, seed: Array, indices: Arra
 
         def finish(approach_only):
             def run(carry, i, y_next):
-                low = jax.vmap(lambda y: lowest_after(params, settings, y))(y_next)
-                need = jax.vmap(lambda s, lo: events_needed(s, step_is_active(params, settings, s, i), lo))(carry, low)
-                return jax.lax.cond(jnp.any(need), plain_finish(approach_only, low),
-                                    plain_finish(approach_only, low, clear=True), carry, i, y_next)
+                gear_next = jax.vmap(lambda y: gear_after(params, settings, y))(y_next)
+                need = jax.vmap(lambda s, lo: events_needed(s, step_is_active(params, settings, s, i), lo))(
+                    carry, gear_next[0])
+                return jax.lax.cond(jnp.any(need), plain_finish(approach_only, gear_next),
+                                    plain_finish(approach_only, gear_next, clear=True), carry, i, y_next)
             return run
 
     def hold(carry, i):

@@ -378,6 +378,9 @@ class StepCarry(NamedTuple):
     end_time: Array  # () s
     wave_phase: Array  # (3,) rad
     contact: ContactTrack | None = None  # the contact record (``Settings.contact``), else None
+    # () bool: a foot may come within physics.contact.GEAR_MARGIN_M of the deck during the next step (contact with
+    # its lever on, ``contact.gear_needed``; computed with the lowest clearance after each step), else None
+    gear_near: Array | None = None
 
 class SampleContext(NamedTuple):
     """What is drawn once per sample and fixed along its flight (batched under ``vmap``, while the

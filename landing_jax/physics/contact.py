@@ -143,6 +143,29 @@ def may_touch(quad: QuadState, vessel: VesselState, deck_offset: tuple[float, fl
 GEAR_MARGIN_M = 1.0
 
 
+def clearance_ahead(quad: QuadState, vessel: VesselState, deck_offset: tuple[float, float, float] | None,
+                    gear: GearParams, dt: Array, band: float = GEAR_MARGIN_M,
+                    reach: float = GEAR_MARGIN_M) -> tuple[Array, Array]:
+    """``(lowest_clearance(gear_contact(...)), may_touch(..., dt, band, reach))`` from one evaluation of the feet's
+    clearances (C1) and closing speeds (C2) (one pair of rotations instead of two): () m and () bool, the same
+    arithmetic as each, so the same numbers bit for bit."""
+    quad, vessel = vectors(quad), vectors(vessel)
+    rq, rv = rotation(quad.euler), rotation(vessel.euler)
+    feet = Vec3(gear.feet[:, 0], gear.feet[:, 1], gear.feet[:, 2])  # (n,) each
+    deck = vessel.position if deck_offset is None else vessel.position + matvec(rv, Vec3(*deck_offset))
+    n = deck_normal(rv)
+    foot = quad.position + matvec(rq, feet)
+    foot_velocity = matvec(rq, quad.velocity + cross3(quad.omega, feet))
+    offset = foot - deck
+    clearance = dot3(offset, n)  # (C1)
+    plane = dot3(offset, offset) - clearance**2  # squared in-plane distance from the helideck point
+    low = jnp.min(jnp.where(plane <= gear.deck_radius**2, clearance, 1e3), axis=-1)
+    u_n = dot3(foot_velocity - deck_velocity_at(vessel, rv, foot), n)  # (C2)
+    ahead = clearance + 2.0 * dt * jnp.minimum(u_n, 0.0)
+    near = jnp.any((plane <= (gear.deck_radius + reach) ** 2) & (ahead < band))
+    return low, near
+
+
 def lowest_clearance(contact: GearContact) -> Array:
     """() m: the lowest clearance of the feet over the deck (a foot over the sea counts as 1 km clear)."""
     return jnp.min(jnp.where(contact.on_deck, contact.clearance, 1e3), axis=-1)
