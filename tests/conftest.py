@@ -170,6 +170,10 @@ SLOW_TESTS = {
     # the MRU read by the quiescence trigger in the loop (tests/test_mru.py: one compiled RTK mission, three runs)
     "test_the_mru_history_is_the_true_history_delayed_and_the_trigger_reads_it",
     "test_the_trigger_on_the_mru_never_reads_the_future",
+    # the gear's lever against the programs without it (tests/test_contact_lever.py: 7 loop programs, bitwise)
+    "test_the_gear_skipped_where_clear_changes_nothing_bitwise",
+    "test_a_samples_result_does_not_depend_on_its_batch_mates", "test_rollout_with_the_lever_equals_rollout_without",
+    "test_the_clear_step_and_outcomes_are_the_full_ones_where_the_gear_is_clear",
 }
 HEAVY_MODULES = {
     "test_studies", "test_reproduce", "test_ray_sweep", "test_sensitivity", "test_controllers", "test_envelope",

@@ -214,3 +214,45 @@ def test_the_clear_step_and_outcomes_are_the_full_ones_where_the_gear_is_clear()
     touching = start < 0  # a foot in the deck at the step's start: the gear pushes throughout the step
     assert touching.sum() == 4
     assert np.all(np.asarray(full.quad.velocity.z)[touching] != np.asarray(clear.quad.velocity.z)[touching])
+
+
+def test_one_evaluation_of_the_feet_gives_the_lowest_clearance_and_the_gear_test_bitwise():
+    """``physics.contact.clearance_ahead`` (one pair of rotations) against ``lowest_clearance(gear_contact(...))``
+    and ``may_touch(..., band=reach=GEAR_MARGIN_M)`` (the gear's own evaluations), bit for bit, on 256 random drone
+    and deck states (positions within 3 m of a 2 m deck, some beyond it, tilts to 0.6 rad, speeds to 10 m/s), and
+    the test's margin: a state 0.9 m above the deck is near, 1.1 m above it at rest is not."""
+    from landing_jax.physics.contact import GEAR_MARGIN_M, clearance_ahead, gear_contact, lowest_clearance, may_touch
+    from landing_jax.physics.quadrotor import QuadState
+    from landing_jax.physics.vessel import VesselState
+
+    gear = contact_rig_gear()
+    rng = np.random.default_rng(29)
+    u = lambda lo, hi: jnp.asarray(rng.uniform(lo, hi, (256, 3)))  # noqa: E731
+    quad = QuadState(u(-3, 3).at[:, 2].set(jnp.asarray(rng.uniform(-0.2, 2.5, 256))), u(-0.6, 0.6), u(-10, 10),
+                     u(-3, 3))
+    vessel = VesselState(u(-0.5, 0.5), u(-0.2, 0.2), u(-2, 2), u(-0.3, 0.3))
+    dt = jnp.asarray(0.02, jnp.float64)
+
+    @jax.jit
+    def both(q, v):
+        def one(q, v):
+            together = clearance_ahead(q, v, (-1.0, 0.0, 0.5), gear, dt)
+            separate = (lowest_clearance(gear_contact(q, v, (-1.0, 0.0, 0.5), gear)),
+                        may_touch(q, v, (-1.0, 0.0, 0.5), gear, dt, band=GEAR_MARGIN_M, reach=GEAR_MARGIN_M))
+            return together, separate
+        return jax.vmap(one)(q, v)
+
+    together, separate = jax.device_get(both(quad, vessel))
+    assert_bitwise(together, separate)
+    assert 20 < np.sum(together[1]) < 236  # both kinds of state
+    zero, still = jnp.zeros((2, 3), jnp.float64), VesselState(*[jnp.zeros(3, jnp.float64)] * 4)
+    level = QuadState(jnp.asarray([[0.0, 0.0, 0.95], [0.0, 0.0, 1.15]]), zero, zero, zero)  # feet 0.05 m below
+    _, near = jax.vmap(lambda q: clearance_ahead(q, still, None, gear, dt))(level)
+    assert np.array_equal(np.asarray(near), [True, False])
+
+
+def contact_rig_gear():
+    """The paper's square gear on a 2 m deck, float64 (tests/contact_rig.py)."""
+    import contact_rig as rig
+
+    return rig.gear(deck_radius=2.0)
