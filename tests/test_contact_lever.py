@@ -87,16 +87,17 @@ def assert_bitwise(a, b):
     for (path, x), y in zip(leaves_a, leaves_b):
         x, y = np.asarray(x), np.asarray(y)
         assert x.dtype == y.dtype and x.shape == y.shape, jax.tree_util.keystr(path)
-        assert np.array_equal(x.view(np.uint8), y.view(np.uint8)), jax.tree_util.keystr(path)
+        assert np.array_equal(np.atleast_1d(x).view(np.uint8), np.atleast_1d(y).view(np.uint8)), \
+            jax.tree_util.keystr(path)
 
 
 @pytest.fixture(scope="module", params=list(CASES))
 def lever_pair(request):
-    """One case's batch of 8 with the lever on and off, and its model."""
+    """One case's batch of 8 with the lever on and off, its model and the lever's program (``program``)."""
     params, settings = model(CASES[request.param])
     indices = np.arange(8)
-    return request.param, params, settings, batch(params, settings, indices, True), batch(params, settings, indices,
-                                                                                            False)
+    on = program(settings, True)
+    return request.param, params, settings, on(params, indices), batch(params, settings, indices, False), on
 
 
 def test_the_gear_skipped_where_clear_changes_nothing_bitwise(lever_pair):
@@ -105,7 +106,7 @@ def test_the_gear_skipped_where_clear_changes_nothing_bitwise(lever_pair):
     really starts clear of the deck (no sample needs the gear at step 0), touches, bounces and slides."""
     from landing_jax.closed_loop.rollout import sample_start
 
-    name, params, settings, on, off = lever_pair
+    name, params, settings, on, off, _ = lever_pair
     assert_bitwise(on, off)
     c = on.contact
     assert np.all(on.status == 1) and np.all(np.isfinite(c.first_time))
@@ -122,17 +123,17 @@ def test_the_gear_skipped_where_clear_changes_nothing_bitwise(lever_pair):
         assert settings.contact_substeps == 5
 
 
-def test_a_samples_result_does_not_depend_on_its_batch_mates():
+@pytest.mark.parametrize("lever_pair", ["float32, the realistic record's loop"], indirect=True)
+def test_a_samples_result_does_not_depend_on_its_batch_mates(lever_pair):
     """Under the lever's batch-level branches (the gear for all where one sample may touch, then each keeps its own
-    choice) a sample's outcome in a batch of 1 equals its outcome in a batch of 8 whose mates descend and land at
-    other times, bit for bit (the realistic record's loop, float32)."""
-    params, settings = model(MIXED)
-    mates = batch(params, settings, np.arange(8))
+    choice) a sample's outcome in a batch of copies of itself (never mixed: every step takes its own branch) equals
+    its outcome in the batch of 8 whose mates descend and land at other times, bit for bit (the realistic record's
+    loop, float32; the same batch size, so the same vectorised code, as ``engine.padded_size`` keeps it)."""
+    _, params, _, mates, _, run = lever_pair
     # the mates land at different times: steps with some samples in contact and others hovering clear of the deck
     assert np.ptp(mates.contact.first_time) > 0.2 and np.all(mates.status == 1)
-    one = program(settings)
     for k in (int(np.argmin(mates.contact.first_time)), int(np.argmax(mates.contact.first_time))):
-        alone = one(params, np.array([k]))
+        alone = run(params, np.full(8, k))
         assert_bitwise(jax.tree_util.tree_map(lambda x: x[0], alone),
                        jax.tree_util.tree_map(lambda x, k=k: x[k], mates))
 
