@@ -1,7 +1,8 @@
 """Where the realistic configuration's time goes (issue 29, goal 3): the paper's configuration, then one stage
 added at a time up to ``landing-jax bench``'s ``realistic`` record, timed in alternating rounds in one process.
 
-``python benchmarks/realistic_ab.py [--batch 2048] [--steps 200] [--rounds 5] [--sensing rtk]``
+``python benchmarks/realistic_ab.py [--batch 2048] [--steps 200] [--rounds 5] [--sensing rtk] [--gear-always]``
+``[--only paper,+latency,+contact]``
 
 Programs (``mission_w1_ss2``, float32, fixed horizon of ``steps`` plant steps, ``engine.executable`` then
 ``engine.run_batch``, as the bench's records):
@@ -52,6 +53,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--sensing", default=None, help='a [sensing] preset to add last, e.g. "rtk"')
     ap.add_argument("--gear-always", action="store_true",
                     help="also time +contact with the gear evaluated at every step (contact.GEAR_LEVER off)")
+    ap.add_argument("--only", default=None,
+                    help='comma-separated programs to time (default all), e.g. "paper,+latency,+contact"')
     args = ap.parse_args(argv)
 
     import jax
@@ -71,6 +74,9 @@ def main(argv=None) -> dict:
     plan = stages(args.sensing)
     if args.gear_always:  # compiled first, alone in the engine's caches (its settings are +contact's)
         plan = {"+contact, gear always": plan["+contact"], **plan}
+    if args.only:
+        keep = {n.strip() for n in args.only.split(",")} | {"paper", "+contact, gear always"}
+        plan = {n: sets for n, sets in plan.items() if n in keep}
     for name, sets in plan.items():
         study = load_study(None, ['simulation.dtype="float32"', *sets])
         scenario = next(s for s in study.scenarios if s.name == bench.SCENARIO)
@@ -100,7 +106,7 @@ def main(argv=None) -> dict:
     missions = _ab.rates(times, {n: args.batch * args.steps / mission_steps[n] for n in programs})
     names = [n for n in plan if n != "+contact, gear always"]
     previous = {names[k]: names[k - 1] for k in range(2, len(names))}
-    if args.gear_always:
+    if args.gear_always and "+latency" in plan:
         previous["+contact, gear always"] = "+latency"
     for name in plan:
         (mb, mm), (pb, pm) = missions[name], missions["paper"]
