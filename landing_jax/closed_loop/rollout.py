@@ -323,8 +323,9 @@ def make_stepper(params: Params, settings: Settings, seed: Array, index: Array, 
             return finish(carry, i, *integrate_step(params, settings, ctx, carry, i, record=record, gear=False))
 
         def step(carry: StepCarry, i):
-            dt = jnp.asarray(settings.dt, dtype)
-            near = step_is_active(params, settings, carry, i) & gear_needed(params, settings, carry, dt)
+            # not gated by the step's activity: a finished sample's step is discarded, but its diagnostics are
+            # recorded (with ``record``), and after its first contact they are the gear's (the thrust policy)
+            near = gear_needed(params, settings, carry, jnp.asarray(settings.dt, dtype))
             return jax.lax.cond(near, with_gear, without, carry, i)
 
     if settings.contact and settings.contact_substeps > 1:  # the sample's own choice (under vmap: both, selected)
