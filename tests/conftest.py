@@ -177,6 +177,10 @@ SLOW_TESTS = {
     "test_gyro_bias_estimate_converges_toward_the_turn_on_bias",
     "test_gradients_through_the_estimator_are_finite_and_match_finite_differences",
     "test_the_loop_flies_on_the_estimated_attitude",
+    # the gear's lever against the programs without it (tests/test_contact_lever.py: 7 loop programs, bitwise)
+    "test_the_gear_skipped_where_clear_changes_nothing_bitwise",
+    "test_a_samples_result_does_not_depend_on_its_batch_mates", "test_rollout_with_the_lever_equals_rollout_without",
+    "test_the_clear_step_and_outcomes_are_the_full_ones_where_the_gear_is_clear",
 }
 HEAVY_MODULES = {
     "test_studies", "test_reproduce", "test_ray_sweep", "test_sensitivity", "test_controllers", "test_envelope",

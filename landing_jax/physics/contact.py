@@ -125,12 +125,45 @@ SUBSTEP_REACH_M = 0.25
 
 
 def may_touch(quad: QuadState, vessel: VesselState, deck_offset: tuple[float, float, float] | None,
-              gear: GearParams, dt: Array) -> Array:
-    """() bool: a foot may reach the deck during the step of ``dt`` s from this state (``SUBSTEP_BAND_M``), or
-    touches it now; the feet beyond the deck's radius plus ``SUBSTEP_REACH_M`` do not count."""
-    wide = gear_contact(quad, vessel, deck_offset, gear._replace(deck_radius=gear.deck_radius + SUBSTEP_REACH_M))
+              gear: GearParams, dt: Array, band: float = SUBSTEP_BAND_M, reach: float = SUBSTEP_REACH_M) -> Array:
+    """() bool: a foot may reach the deck during the step of ``dt`` s from this state (its clearance, carried on
+    at twice its closing speed over ``dt``, below ``band`` m), or touches it now; the feet beyond the deck's radius
+    plus ``reach`` m do not count. The defaults are the substep band; ``GEAR_MARGIN_M`` for both gives the test
+    of the gear's evaluation (docs/model/contact.md, "When the gear is evaluated")."""
+    wide = gear_contact(quad, vessel, deck_offset, gear._replace(deck_radius=gear.deck_radius + reach))
     ahead = wide.clearance + 2.0 * dt * jnp.minimum(wide.normal_speed, 0.0)
-    return jnp.any(wide.on_deck & (ahead < SUBSTEP_BAND_M))
+    return jnp.any(wide.on_deck & (ahead < band))
+
+
+# When the gear is evaluated (docs/model/contact.md): a sample that has not touched and whose feet are all farther
+# than GEAR_MARGIN_M from the deck (carried on at twice their closing speed over the step), or beyond the deck's
+# radius plus GEAR_MARGIN_M, feels no gear force anywhere inside its RK4 step: an RK4 stage's state is the step's
+# start plus at most a step's motion (a foot would need 200 m/s at 2.5 ms, or an acceleration of 5000 m/s^2 over
+# 20 ms, to close it), so its step is integrated without the gear (force and torque exactly 0, thrust factor 1).
+GEAR_MARGIN_M = 1.0
+
+
+def clearance_ahead(quad: QuadState, vessel: VesselState, deck_offset: tuple[float, float, float] | None,
+                    gear: GearParams, dt: Array, band: float = GEAR_MARGIN_M,
+                    reach: float = GEAR_MARGIN_M) -> tuple[Array, Array]:
+    """``(lowest_clearance(gear_contact(...)), may_touch(..., dt, band, reach))`` from one evaluation of the feet's
+    clearances (C1) and closing speeds (C2) (one pair of rotations instead of two): () m and () bool, the same
+    arithmetic as each, so the same numbers bit for bit."""
+    quad, vessel = vectors(quad), vectors(vessel)
+    rq, rv = rotation(quad.euler), rotation(vessel.euler)
+    feet = Vec3(gear.feet[:, 0], gear.feet[:, 1], gear.feet[:, 2])  # (n,) each
+    deck = vessel.position if deck_offset is None else vessel.position + matvec(rv, Vec3(*deck_offset))
+    n = deck_normal(rv)
+    foot = quad.position + matvec(rq, feet)
+    foot_velocity = matvec(rq, quad.velocity + cross3(quad.omega, feet))
+    offset = foot - deck
+    clearance = dot3(offset, n)  # (C1)
+    plane = dot3(offset, offset) - clearance**2  # squared in-plane distance from the helideck point
+    low = jnp.min(jnp.where(plane <= gear.deck_radius**2, clearance, 1e3), axis=-1)
+    u_n = dot3(foot_velocity - deck_velocity_at(vessel, rv, foot), n)  # (C2)
+    ahead = clearance + 2.0 * dt * jnp.minimum(u_n, 0.0)
+    near = jnp.any((plane <= (gear.deck_radius + reach) ** 2) & (ahead < band))
+    return low, near
 
 
 def lowest_clearance(contact: GearContact) -> Array:
