@@ -15,6 +15,10 @@ from jax import Array
 
 VectorField = Callable[[Array, Any, Any], tuple[Any, Any]]
 
+# ``lax.scan`` unroll factor of ``rk4_step``'s four stages (read at trace time; 1: the stages as a loop).
+# benchmarks/engine_ab.py's "unroll" variants set it; docs/performance.md gives what each costs.
+RK4_UNROLL = 1
+
 
 def _axpy(a: Array, x: Any, y: Any) -> Any:
     return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
@@ -41,7 +45,7 @@ def rk4_step(f: VectorField, t: Array, y: Any, dt: Array, args: Any, aux: bool =
         k, out = f(t + c * dt, _axpy(c * dt, k_prev, y), args)
         return (k, _axpy(b, k, acc)), (out if aux else None)
 
-    (_, slope), outs = jax.lax.scan(stage, (zeros, zeros), (nodes, weights))
+    (_, slope), outs = jax.lax.scan(stage, (zeros, zeros), (nodes, weights), unroll=RK4_UNROLL)
     y_next = _axpy(dt, slope, y)
     return y_next, (jax.tree_util.tree_map(lambda a: a[0], outs) if aux else None)
 

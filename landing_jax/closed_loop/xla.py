@@ -41,20 +41,24 @@ def materialize(tree: Any, false: Array) -> Any:
 # ``ynn::sum_k1_fp32`` took 60% of the run time (0.62 M instead of 1.95 M trajectory-steps/s at
 # batch 4096 on 2 host devices; docs/performance.md). The option keeps them XLA loops; results are
 # bit for bit those of the YNNPACK program (``x + 0`` is exact either way).
-_XLA_CPU_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
+#
+# Copy insertion with region analysis (every dtype): fewer copies of the while/cond carries (the RK4 stage
+# scan's slopes, the step's selected state), 744 -> 543 copies in the float32 mission program: 1.32x (best) /
+# 1.39x (median) on the float32 mission step back to back, 1.07x on float64; results bit for bit (a copy is
+# data movement only; docs/performance.md, issue 29).
+_XLA_CPU_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": "", "xla_cpu_copy_insertion_use_region_analysis": True}
 
 # Float64 programs also ask LLVM for 512-bit vectors (8 lanes instead of 4 on AVX-512; a CPU without
-# AVX-512 ignores it): 1.18x on the float64 mission step back to back; and copy insertion with region
-# analysis (fewer copies of the while/cond carries): 1.07x more, results unchanged
-# (docs/performance.md). Float32 programs keep the defaults, so their results stay those recorded (bit for bit).
-_XLA_CPU_FLOAT64_OPTIONS = {"xla_cpu_prefer_vector_width": "512", "xla_cpu_copy_insertion_use_region_analysis": True}
+# AVX-512 ignores it): 1.18x on the float64 mission step back to back (docs/performance.md). Float32
+# programs keep LLVM's default width, so their results stay those recorded (bit for bit).
+_XLA_CPU_FLOAT64_OPTIONS = {"xla_cpu_prefer_vector_width": "512"}
 
 @functools.lru_cache(maxsize=8)
 def compiler_options(platform: str | None = None, dtype: str | None = None) -> dict[str, str | bool]:
     """XLA compiler options for every program that runs the closed loop (``jax.jit(..., compiler_options=)``).
 
-    On the CPU backend: YNNPACK fusion off (see ``_XLA_CPU_OPTIONS``), and with ``dtype="float64"`` (the
-    run's ``Settings.dtype``) 512-bit vectors and region-analysis copy insertion (``_XLA_CPU_FLOAT64_OPTIONS``).
+    On the CPU backend: YNNPACK fusion off and region-analysis copy insertion (see ``_XLA_CPU_OPTIONS``), and
+    with ``dtype="float64"`` (the run's ``Settings.dtype``) 512-bit vectors (``_XLA_CPU_FLOAT64_OPTIONS``).
     Elsewhere ``{}``; an option this jaxlib does not know is left out.
     """
     platform = platform or jax.default_backend()
