@@ -123,11 +123,10 @@ def test_materialize_is_exact_and_stays_an_xla_loop_under_the_engine_compiler_op
         return materialize((x * 2, x > 0), flag)
 
     compiled = jax.jit(f).lower(x, flag).compile(compiler_options=compiler_options())
-    assert compiler_options() == {"xla_cpu_experimental_ynn_fusion_type": ""}  # this CPU jaxlib knows it
-    assert compiler_options("cpu", "float32") == compiler_options()  # float32 programs: unchanged (bit for bit)
-    assert compiler_options("cpu", "float64") == {"xla_cpu_experimental_ynn_fusion_type": "",
-                                                  "xla_cpu_prefer_vector_width": "512",
-                                                  "xla_cpu_copy_insertion_use_region_analysis": True}
+    common = {"xla_cpu_experimental_ynn_fusion_type": "", "xla_cpu_copy_insertion_use_region_analysis": True}
+    assert compiler_options() == common  # this CPU jaxlib knows them
+    assert compiler_options("cpu", "float32") == compiler_options()  # float32 programs: LLVM's vector width
+    assert compiler_options("cpu", "float64") == {**common, "xla_cpu_prefer_vector_width": "512"}
     assert "__ynn_fusion" not in compiled.as_text()
     doubled, positive = compiled(x, flag)
     expect = x * 2
