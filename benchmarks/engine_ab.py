@@ -1,17 +1,21 @@
 """Back-to-back timing of variants of the engine's compiled step (issue 29, goals 2, 4, 5).
 
 ``python benchmarks/engine_ab.py [--batch 2048] [--steps 400] [--rounds 5] [--dtype float32]
-[--variants base,region] [--hover] [--hlo DIR]``
+[--variants noregion,base] [--hover] [--hlo DIR] [--numba] [--numpy 8192]``
 
 One process: every variant of ``landing-jax bench``'s engine record (``mission_w1_ss2``, a fixed horizon of
 ``steps`` steps, every sample in its approach) is compiled first (AOT, ``engine.executable``), run once (the
 warm-up, and a bit-for-bit check of its outcome against the first variant's), then the variants are timed in
-``rounds`` alternating rounds (``benchmarks/_ab.py``), the CPU and the load named. A variant is ``base`` (the
-engine as it is) or a ``+``-joined list of changes: an XLA compile option of ``OPTIONS`` (added to
-``closed_loop.compiler_options()``), or a trace-time switch of ``SWITCHES`` (a module attribute set before the
-trace). ``--hover``: the scenario from the hover start (mode "mission", every sample descending under the RAC and
-landing: the other phase). ``--hlo DIR``: write each variant's optimised HLO there. Per variant it prints the
-compile time, the optimised HLO's kernel counts (fusions, copies, whiles, conditionals) and XLA's cost analysis.
+``rounds`` alternating rounds (``benchmarks/_ab.py``), the CPU and the load named. ``--numba`` and ``--numpy B``
+add the bench's baselines to the rounds (the Numba kernel v2 at the engine's batch and steps, the NumPy loop at
+batch ``B`` and ``--numpy-steps``, each timed by its own ``run_s``) and print engine / baseline per variant.
+
+A variant is ``base`` (the engine as it is) or a ``+``-joined list of changes: an XLA compile option of
+``OPTIONS`` (added to ``closed_loop.compiler_options()``; ``noregion`` gives main 2dff37f's float32 program), or
+a trace-time switch of ``SWITCHES`` (a module attribute set before the trace). ``--hover``: the scenario from the
+hover start (every sample descending under the RAC and landing: the other phase; the batch stops early, so compare
+wall times). ``--hlo DIR``: write each variant's optimised HLO there. Per variant it prints the compile time, the
+optimised HLO's kernel counts (fusions, copies, whiles, conditionals) and XLA's cost analysis.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={os.
 # variant parts that add an XLA compile option
 OPTIONS = {
     "region": ("xla_cpu_copy_insertion_use_region_analysis", True),
+    "noregion": ("xla_cpu_copy_insertion_use_region_analysis", False),  # main 2dff37f's float32 program
     "w512": ("xla_cpu_prefer_vector_width", "512"),
     "w256": ("xla_cpu_prefer_vector_width", "256"),
     "conc": ("xla_cpu_enable_concurrency_optimized_scheduler", True),
@@ -65,6 +70,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--variants", default="base,region")
     ap.add_argument("--hover", action="store_true")
     ap.add_argument("--hlo", default=None)
+    ap.add_argument("--numba", action="store_true", help="also time the Numba kernel v2 (impl numba)")
+    ap.add_argument("--numpy", type=int, default=0, help="also time the NumPy loop at this batch (bench: 8192)")
+    ap.add_argument("--numpy-steps", type=int, default=100)
     a = ap.parse_args(argv)
 
     import importlib
@@ -138,9 +146,27 @@ def main(argv=None) -> dict:
     status = np.asarray(ref.status)
     print(f"statuses of the first variant: {dict(zip(*np.unique(status, return_counts=True)))}", flush=True)
     programs = {v: (lambda v=v: run(v)[0]) for v in exes}
+    work: dict[str, float] = {v: a.batch * a.steps for v in exes}  # hover start: compare wall times only
+    if a.numba:
+        from landing_jax.baselines import numba_loop as nbl
+        _, info = nbl.simulate(params, settings, bench.SEED, idx, n_steps=a.steps, variant="v2")
+        print(f"numba v2 compile {info['compile_s']:.1f} s, threads {info['threads']}", flush=True)
+        programs["numba"] = lambda: nbl.simulate(params, settings, bench.SEED, idx, n_steps=a.steps,
+                                                 variant="v2")[1]["run_s"]
+        work["numba"] = a.batch * a.steps
+    if a.numpy:
+        from landing_jax.baselines import numpy_loop as nl
+        block = int(max(1, min(bench.BLOCK, 4_000_000 // (6 * a.numpy))))  # as bench's NumPy record
+        programs["numpy"] = lambda: float(nl.simulate(params, settings, bench.SEED, np.arange(a.numpy),
+                                                      n_steps=a.numpy_steps, block=block)[1]["run_s"])
+        work["numpy"] = a.numpy * a.numpy_steps
     times = _ab.alternate(programs, a.rounds, echo=lambda line: print(line, flush=True))
-    work = a.batch * a.steps  # the hover start stops early: then a per-variant comparison of wall time only
     rates = _ab.report(times, work, baseline=next(iter(programs)))
+    for ref in ("numba", "numpy"):
+        if ref in rates:
+            for v in exes:
+                (vb, vm), (rb, rm) = rates[v], rates[ref]
+                print(f"{v} / {ref}: best {vb / rb:.3f}x, median {vm / rm:.3f}x")
     sys.stdout.flush()
     return rates
 
