@@ -42,6 +42,8 @@ OPTIONS = {
 SWITCHES: dict[str, tuple[str, str, object]] = {
     "unroll": ("landing_jax.integrate", "RK4_UNROLL", 4),
     "unroll2": ("landing_jax.integrate", "RK4_UNROLL", 2),
+    "chunk256": ("landing_jax.montecarlo.engine", "FLOAT32_DEVICE_CHUNK", 256),
+    "chunk512": ("landing_jax.montecarlo.engine", "FLOAT32_DEVICE_CHUNK", 512),
 }
 
 

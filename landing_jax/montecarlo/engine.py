@@ -43,6 +43,11 @@ LANE_PAD = 32
 # (docs/performance.md, float64 work): chunks of 128 / 256 / 1024 ran at 0.89 / 1 / 0.95 in one run; no chunks
 # at 0.74x of chunks of 1024 in another.
 FLOAT64_DEVICE_CHUNK = 256
+# The same for float32 shards: chunks of 512 samples per device. Measured back to back at batch 2048 on 2 devices
+# (1024 per device, the bench's record; issue 29, docs/performance.md): 1.26x best / 1.36x median (7 rounds, each
+# faster), 256 no better than 512. A shard of 512 or fewer (the default sweep's chunks of 1000 samples: 512 per
+# device) keeps its program unchanged. Read when a program is traced.
+FLOAT32_DEVICE_CHUNK = 512
 
 COLUMNS = (
     "scenario", "sample", "status", "x", "y", "radius", "x_deck", "y_deck", "touchdown_time",
@@ -122,15 +127,16 @@ def compiled_batch(settings: Settings, devices: tuple = ()):
 
     With ``devices``, each device runs ``rollout_batch`` on its own shard of the samples
     (``jax.shard_map``): its controller choice and early stop are its own, with no communication. A
-    float64 shard of more than ``FLOAT64_DEVICE_CHUNK`` samples (a multiple of it) runs as consecutive
-    chunks of that size (``lax.map``): the same landings, bit for bit, from a cache-sized working set.
+    float64 (float32) shard of more than ``FLOAT64_DEVICE_CHUNK`` (``FLOAT32_DEVICE_CHUNK``) samples, a multiple
+    of it, runs as consecutive chunks of that size (``lax.map``): the same landings, bit for bit, from a
+    cache-sized working set.
     """
     def run(params, seed, indices):
         n = indices.shape[0]
-        chunk = FLOAT64_DEVICE_CHUNK
-        if settings.dtype != "float64" or not chunk or n <= chunk or n % chunk:
+        chunk = FLOAT64_DEVICE_CHUNK if settings.dtype == "float64" else FLOAT32_DEVICE_CHUNK
+        if not chunk or n <= chunk or n % chunk:
             return rollout_batch(params, settings, seed, indices)
-        # float64, a large shard: its chunks one after another (lax.map), each a cache-sized batch; a
+        # a large shard: its chunks one after another (lax.map), each a cache-sized batch; a
         # sample's result does not depend on its batch-mates (rollout_batch), so the landings are the same
         out = jax.lax.map(lambda idx: rollout_batch(params, settings, seed, idx), indices.reshape(n // chunk, chunk))
         return jax.tree_util.tree_map(lambda x: x.reshape((n,) + x.shape[2:]), out)
