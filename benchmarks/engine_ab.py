@@ -11,7 +11,7 @@ add the bench's baselines to the rounds (the Numba kernel v2 at the engine's bat
 batch ``B`` and ``--numpy-steps``, each timed by its own ``run_s``) and print engine / baseline per variant.
 
 A variant is ``base`` (the engine as it is) or a ``+``-joined list of changes: an XLA compile option of
-``OPTIONS`` (added to ``closed_loop.compiler_options()``; ``noregion`` gives main 2dff37f's float32 program), or
+``OPTIONS`` (added to ``closed_loop.compiler_options()``; ``noregion+nochunk`` is main 2dff37f's float32 program), or
 a trace-time switch of ``SWITCHES`` (a module attribute set before the trace). ``--hover``: the scenario from the
 hover start (every sample descending under the RAC and landing: the other phase; the batch stops early, so compare
 wall times). ``--hlo DIR``: write each variant's optimised HLO there. Per variant it prints the compile time, the
@@ -44,6 +44,7 @@ SWITCHES: dict[str, tuple[str, str, object]] = {
     "unroll2": ("landing_jax.integrate", "RK4_UNROLL", 2),
     "chunk256": ("landing_jax.montecarlo.engine", "FLOAT32_DEVICE_CHUNK", 256),
     "chunk512": ("landing_jax.montecarlo.engine", "FLOAT32_DEVICE_CHUNK", 512),
+    "nochunk": ("landing_jax.montecarlo.engine", "FLOAT32_DEVICE_CHUNK", 0),
 }
 
 
