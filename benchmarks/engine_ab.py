@@ -72,6 +72,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--dtype", default="float32")
     ap.add_argument("--variants", default="base,region")
     ap.add_argument("--hover", action="store_true")
+    ap.add_argument("--preset", default=None, help="bench._model's preset: paper (default), iris, realistic")
     ap.add_argument("--hlo", default=None)
     ap.add_argument("--numba", action="store_true", help="also time the Numba kernel v2 (impl numba)")
     ap.add_argument("--numpy", type=int, default=0, help="also time the NumPy loop at this batch (bench: 8192)")
@@ -89,7 +90,7 @@ def main(argv=None) -> dict:
     from landing_jax.montecarlo import engine
 
     print(_ab.machine(), flush=True)
-    params, settings = bench._model(a.dtype)
+    params, settings = bench._model(a.dtype, preset=a.preset)
     fixed = bench._with_time_limit(params, a.steps * settings.dt)
     if a.hover:  # the hover start: every sample descends (RAC) and lands, then the batch stops early
         ic = fixed.initial
