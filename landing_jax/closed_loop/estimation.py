@@ -371,12 +371,21 @@ def _truth(settings: Settings, y: Any) -> tuple[Array, Array, Array, Array, Arra
             as_array(vec3(y.vessel.euler))[:2])
 
 
+def once(tree: Any) -> Any:
+    """``tree`` unchanged, computed once: an ``optimization_barrier``, so that XLA does not duplicate a cheap
+    elementwise producer (a key's threefry hashes, the normals' ``erf_inv``) into every fusion that reads it. The
+    sensors' draws were recomputed per consumer, each element with its key's hashes again (the instant's 12
+    normals in ~5 fusions, the MRU's 6 with 3 fold-in hashes each: docs/model/sensing.md, "Cost"); bit for bit
+    the same numbers."""
+    return jax.lax.optimization_barrier(tree)
+
+
 def sense_key(noise_key: tuple[Array, Array]) -> Array:
     """The sensors' key of a sample (its noise key with ``SENSE_STREAM`` folded in): independent of the batch.
     ``jax.random.fold_in(key, SENSE_STREAM)`` computed on the key's two words (``rng.threefry2x32``)."""
     k1, k2 = (jnp.asarray(w).astype(jnp.uint32) for w in noise_key)
     w1, w2 = rng.threefry2x32(k1, k2, jnp.zeros((), jnp.uint32), jnp.asarray(SENSE_STREAM, jnp.uint32))
-    return jnp.stack([w1, w2])
+    return once(jnp.stack([w1, w2]))
 
 
 def draw(key: Array, i: Array, dtype, due: tuple[Array, Array, Array] | None = None) -> tuple[Array, Array]:
@@ -389,7 +398,7 @@ def draw(key: Array, i: Array, dtype, due: tuple[Array, Array, Array] | None = N
     ``due``: () bools, whether (gnss, marker, height) read at this instant, the same for every sample (the loop's
     schedule): their normals (and the marker's uniform) are drawn inside ``lax.cond(due)`` and are 0 otherwise
     (``sense`` flags those readings as not taken, so they are never used); None: all drawn."""
-    k1, k2 = rng.threefry2x32(key[0], key[1], jnp.zeros((), jnp.uint32), jnp.asarray(i).astype(jnp.uint32))
+    k1, k2 = once(rng.threefry2x32(key[0], key[1], jnp.zeros((), jnp.uint32), jnp.asarray(i).astype(jnp.uint32)))
 
     def gated(flag, n, start, fn=rng.normals_of):
         if due is None:
@@ -404,7 +413,7 @@ def draw(key: Array, i: Array, dtype, due: tuple[Array, Array, Array] | None = N
     normals = jnp.concatenate([rng.normals_of((k1, k2), 12), gated(g, 6, 12), gated(m, 3, 18), gated(h, 1, 21)],
                               axis=-1)
     uniform = gated(m, 1, 0, marker_uniform)[..., 0]
-    return normals.astype(dtype), uniform.astype(dtype)
+    return once((normals.astype(dtype), uniform.astype(dtype)))
 
 
 def sense(settings: Settings, params: Any, truth: tuple, aux: Array, normals: Array, uniform: Array,
@@ -529,6 +538,16 @@ def advance(est: EstimatorState, imu: Array, fix: Array, aux: Array, R_now: Arra
     return EstimatorState(x, P, inputs, fixes, aux, est.mru, output, window)
 
 
+def unchecked_buffers(est: EstimatorState) -> EstimatorState:
+    """``est`` without the leaves the divergence check (``events._is_diverged``) need not read: the rings
+    (``inputs``, ``fixes``) and the MRU's link hold sensor rows computed from states the check has already passed
+    (the instant's truth is the step's start state, checked at the step before; the MRU's newest reading is of the
+    vessel state checked with it), so they are finite whenever those are; a non-finite row would reach ``x`` and
+    ``P`` (checked) when fused. Their ``isfinite`` reductions (~830 floats per sample and step) cost ~20 % of the
+    filter's program (docs/model/sensing.md, "Cost")."""
+    return est._replace(inputs=None, fixes=None, mru=None)
+
+
 # The ship's motion reference unit (MRU): it samples the deck's motion at every plant step, with white noise of
 # the preset's accuracy per channel, and sends it to the drone over a link of ``Settings.mru_delay`` plant steps.
 # Its draws come from its own stream of the sample's key (``mru_draw``); the filter above does not fuse it.
@@ -549,7 +568,8 @@ def mru_draw(noise_key: tuple[Array, Array], i: Array, dtype) -> Array:
     zero = jnp.zeros_like(w1)
     k1, k2 = rng.threefry2x32(w1, w2, zero, zero + np.uint32(SENSE_STREAM))  # fold_in: sense_key
     k1, k2 = rng.threefry2x32(k1, k2, zero, zero + np.uint32(MRU_STREAM))  # fold_in: the MRU's stream
-    return jnp.stack(rng.step_normals((k1, k2), i)).astype(dtype)
+    k1, k2 = once(rng.threefry2x32(k1, k2, zero, jnp.asarray(i).astype(jnp.uint32)))  # fold_in: the step
+    return once(rng.normals_of((k1, k2), 6).astype(dtype))  # = rng.step_normals's six, bit for bit
 
 
 def mru_reading(settings: Settings, params: Any, vessel: Any, noise_key: tuple[Array, Array], i: Array) -> Array:

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from landing_jax.closed_loop.contact import Contact
-from landing_jax.closed_loop.estimation import mru_motion
+from landing_jax.closed_loop.estimation import mru_motion, unchecked_buffers
 from landing_jax.closed_loop.state import (
     DIVERGED,
     DIVERGENCE_DEPTH_M,
@@ -46,8 +46,11 @@ from landing_jax.quiescence import deck_energy_index
 def _is_diverged(y: LoopState) -> Array:
     """() bool: the integrated state is not finite, or the drone is past the tilt or depth limit. The discrete
     controller's latch (``held``: its diagnostics hold NaN for estimates a law does not make) and the delay line
-    are commands, not state: the state they drive shows a failure one step later."""
+    are commands, not state: the state they drive shows a failure one step later. The estimator's buffers are
+    left out (``estimation.unchecked_buffers``: rows of states already checked)."""
     y = y._replace(held=None, delay=None, predictor=None)
+    if y.estimator is not None:
+        y = y._replace(estimator=unchecked_buffers(y.estimator))
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(y)]))
     tilt = jnp.maximum(jnp.abs(y.quad.euler[0]), jnp.abs(y.quad.euler[1]))
     depth = y.quad.position[2] - y.vessel.position[2]
