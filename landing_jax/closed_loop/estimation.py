@@ -267,7 +267,8 @@ def _window_slide(window: Array, old: Array, new: Array, phi: Array) -> Array:
     return jnp.concatenate([S1, S2, M1, M2, (m + vn)[None]])
 
 
-def predict_output(x: Array, P: Array, window: Array | None, R_now: Array, T: Array, params: SensingParams) -> Array:
+def predict_output(x: Array, P: Array, window: Array | None, R_now: Array, T: Array, params: SensingParams,
+                   count: Array | None = None) -> Array:
     """The output predictor: the horizon estimate ``(x, P)`` propagated through the buffered IMU inputs to the
     current instant from their running sums ``window`` (25,) (E3) (None: no buffer, horizon 0); returns
     ``output`` (18,) ``[p, v, b, std p, std v, std b]``.
@@ -280,7 +281,9 @@ def predict_output(x: Array, P: Array, window: Array | None, R_now: Array, T: Ar
 
     Covariance: only its diagonal (the standard deviations), ``diag(A P A^T + N^T (Q_m x I) N)`` with the
     per-axis tables ``A_m = transition[m]``, ``Q_m = noise[m]`` (upper triangular ``A_m``: the bias is not driven
-    by p, v) and ``N = blockdiag(I, I, R_now)``.
+    by p, v) and ``N = blockdiag(I, I, R_now)``. ``count``: ``m`` as a () int the same for every sample (the loop's
+    ``min(instant, D)``: every advancing sample has that many valid inputs), so that the tables are read by a
+    dynamic slice, not a per-sample gather under ``vmap``; None: ``round(m)`` of the window.
     """
     if window is None:
         return jnp.concatenate([x, jnp.sqrt(jnp.diag(P))])
@@ -289,7 +292,7 @@ def predict_output(x: Array, P: Array, window: Array | None, R_now: Array, T: Ar
     sum_a, sum_na = S1 - M1 @ b, S2 - M2 @ b
     v_now = v + T * sum_a
     p_now = p + m * T * v + T * T * ((m - 0.5) * sum_a - sum_na)
-    mi = jnp.round(m).astype(jnp.int32)
+    mi = jnp.round(m).astype(jnp.int32) if count is None else count
     Am, Qm = params.transition[mi], params.noise[mi]
     b_now = Am[2, 2] * b
     R = R_now
@@ -534,7 +537,8 @@ def advance(est: EstimatorState, imu: Array, fix: Array, aux: Array, R_now: Arra
     ok = kalman.healthy(x, P)
     x, P = jnp.where(ok, x, jnp.nan), jnp.where(ok, P, jnp.nan)
     window = est.window if D == 0 else _window_slide(est.window, old_imu, imu, params.accel_phi)
-    output = predict_output(x, P, None if D == 0 else window, R_now, T, params)
+    count = None if periods is None or D == 0 else jnp.minimum(jnp.asarray(instant, jnp.int32), D)
+    output = predict_output(x, P, None if D == 0 else window, R_now, T, params, count)
     return EstimatorState(x, P, inputs, fixes, aux, est.mru, output, window)
 
 
