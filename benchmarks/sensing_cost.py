@@ -4,15 +4,19 @@ on a sensor preset against the Iris on "perfect", the same run.
 ``python benchmarks/sensing_cost.py [--batch 256] [--seconds 1.0] [--rounds 5] [--preset gnss]``
 
 Hover (``simulation.mode = "rpc"``, PX4's default PID gains on the Iris model, so no sample lands or stops early:
-every program integrates the full horizon), float32, 400 Hz, ``rollout_batch`` jitted once per program, then
+every program integrates the full horizon), float32, 400 Hz, ``rollout_batch`` compiled once per program with the
+engine's XLA options (``closed_loop.compiler_options``, as ``landing-jax bench`` and the sweep compile it), then
 ``rounds`` rounds of alternating timings. Prints simulated seconds (all samples) per wall second of each and the
-filter's added wall time per simulated second, ``perfect / preset - 1``.
+filter's added wall time per simulated second, ``perfect / preset - 1``; and the same from the process's CPU time
+(``time.process_time``: the program runs on about one core, and on a shared machine the CPU time moves less with
+the load than the wall time).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 
@@ -33,7 +37,7 @@ def main(argv=None) -> None:
     import numpy as np
 
     from landing_jax import config as cfg
-    from landing_jax.closed_loop import RUNNING, build, rollout_batch
+    from landing_jax.closed_loop import RUNNING, build, compiler_options, rollout_batch
 
     print(machine(), flush=True)
     idx = jnp.arange(args.batch, dtype=jnp.int32)
@@ -45,19 +49,32 @@ def main(argv=None) -> None:
             "controller.pid.inertia_kg_m2=[0.029125, 0.029125, 0.055225]", f"simulation.duration_s={args.seconds}",
             f'sensing.preset="{preset}"'])
         params, settings = build(config)
-        fn = jax.jit(lambda p, s=settings: rollout_batch(p, s, jnp.asarray(0), idx))
         t0 = time.perf_counter()
+        fn = jax.jit(lambda p, s=settings: rollout_batch(p, s, jnp.asarray(0), idx)).lower(params).compile(
+            compiler_options=compiler_options())
         out = jax.block_until_ready(fn(params))
         full = bool(np.all(np.asarray(out.status) == RUNNING))
         programs[preset] = (fn, params)
         print(f"{preset}: compile + first run {time.perf_counter() - t0:.1f} s, full horizon {full}", flush=True)
-    times = alternate({p: (lambda fn=fn, params=params: jax.block_until_ready(fn(params)))
+    cpu = {p: [] for p in programs}
+
+    def timed(p, fn, params):
+        c0 = time.process_time()
+        jax.block_until_ready(fn(params))
+        cpu[p].append(time.process_time() - c0)
+
+    times = alternate({p: (lambda p=p, fn=fn, params=params: timed(p, fn, params))
                        for p, (fn, params) in programs.items()}, args.rounds)
     sim = args.batch * args.seconds
     rate = report(times, sim, unit="simulated s per wall s", baseline="perfect")
     (b_p, m_p), (b_f, m_f) = rate["perfect"], rate[args.preset]
     print(f"filter's added wall time per simulated second ({args.preset} vs perfect, Iris): best "
           f"{100 * (b_p / b_f - 1):.1f} %, median {100 * (m_p / m_f - 1):.1f} %")
+    for p, t in cpu.items():
+        print(f"{p}: CPU s best {min(t):.3f}, median {statistics.median(t):.3f}")
+    (c_p, c_f) = (cpu["perfect"], cpu[args.preset])
+    print(f"filter's added CPU time per simulated second: best {100 * (min(c_f) / min(c_p) - 1):.1f} %, median "
+          f"{100 * (statistics.median(c_f) / statistics.median(c_p) - 1):.1f} %")
 
 if __name__ == "__main__":
     main()
