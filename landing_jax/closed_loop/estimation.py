@@ -568,8 +568,9 @@ def mru_sigma(params: SensingParams, dtype) -> Array:
 def mru_draw(noise_key: tuple[Array, Array], i: Array, dtype) -> Array:
     """(6,) standard normals of the MRU's reading at plant step ``i`` (the reading of the state at ``i dt``):
     ``jax.random.normal(fold_in(fold_in(sense_key(noise_key), MRU_STREAM), i), (6,))``, written out with
-    ``rng.threefry2x32`` / ``rng.step_normals`` (the batched layout the turbulence uses: ``jax.random`` under
-    ``vmap`` is the slow path), so independent of the batch, the chunk and the filter's draws."""
+    ``rng.threefry2x32`` / ``rng.normals_of`` (structure-of-arrays: ``jax.random`` under ``vmap`` is the slow
+    path; the step's key computed ``once``, not again in every normal), so independent of the batch, the chunk
+    and the filter's draws."""
     w1, w2 = (jnp.asarray(w).astype(jnp.uint32) for w in noise_key)
     zero = jnp.zeros_like(w1)
     k1, k2 = rng.threefry2x32(w1, w2, zero, zero + np.uint32(SENSE_STREAM))  # fold_in: sense_key
