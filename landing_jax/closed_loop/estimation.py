@@ -30,7 +30,9 @@ sample, so the index stays a scalar under ``vmap``); the output predictor reads 
 inputs (``EstimatorState.window``, (E3)) instead of looping over the ``D`` of them, and only the diagonal of its
 covariance; the horizon filter's prediction is (E1) written blockwise (no 9 x 9 products); a sensor's update rows
 run inside a ``lax.cond`` on its stamp (``fuse``'s ``due``, the same for every sample: a real branch under
-``vmap``), so the update's arithmetic is skipped between stamps.
+``vmap``), so the update's arithmetic is skipped between stamps; the sensors' keys and normals are computed once
+(``once``: XLA would duplicate their hashes into every fusion that reads them); the divergence check leaves the
+buffers out (``unchecked_buffers``); the output predictor's tables are read at the loop's count.
 """
 
 from __future__ import annotations
@@ -272,7 +274,8 @@ def _window_slide(window: Array, old: Array, new: Array, phi: Array) -> Array:
     return jnp.concatenate([S1, S2, M1, M2, (m + vn)[None]])
 
 
-def predict_output(x: Array, P: Array, window: Array | None, R_now: Array, T: Array, params: SensingParams) -> Array:
+def predict_output(x: Array, P: Array, window: Array | None, R_now: Array, T: Array, params: SensingParams,
+                   count: Array | None = None) -> Array:
     """The output predictor: the horizon estimate ``(x, P)`` propagated through the buffered IMU inputs to the
     current instant from their running sums ``window`` (25,) (E3) (None: no buffer, horizon 0); returns
     ``output`` (18,) ``[p, v, b, std p, std v, std b]``.
@@ -285,7 +288,9 @@ def predict_output(x: Array, P: Array, window: Array | None, R_now: Array, T: Ar
 
     Covariance: only its diagonal (the standard deviations), ``diag(A P A^T + N^T (Q_m x I) N)`` with the
     per-axis tables ``A_m = transition[m]``, ``Q_m = noise[m]`` (upper triangular ``A_m``: the bias is not driven
-    by p, v) and ``N = blockdiag(I, I, R_now)``.
+    by p, v) and ``N = blockdiag(I, I, R_now)``. ``count``: ``m`` as a () int the same for every sample (the loop's
+    ``min(instant, D)``: every advancing sample has that many valid inputs), so that the tables are read by a
+    dynamic slice, not a per-sample gather under ``vmap``; None: ``round(m)`` of the window.
     """
     if window is None:
         return jnp.concatenate([x, jnp.sqrt(jnp.diag(P))])
@@ -294,7 +299,7 @@ def predict_output(x: Array, P: Array, window: Array | None, R_now: Array, T: Ar
     sum_a, sum_na = S1 - M1 @ b, S2 - M2 @ b
     v_now = v + T * sum_a
     p_now = p + m * T * v + T * T * ((m - 0.5) * sum_a - sum_na)
-    mi = jnp.round(m).astype(jnp.int32)
+    mi = jnp.round(m).astype(jnp.int32) if count is None else count
     Am, Qm = params.transition[mi], params.noise[mi]
     b_now = Am[2, 2] * b
     R = R_now
@@ -376,12 +381,21 @@ def _truth(settings: Settings, y: Any) -> tuple[Array, Array, Array, Array, Arra
             as_array(vec3(y.vessel.euler))[:2])
 
 
+def once(tree: Any) -> Any:
+    """``tree`` unchanged, computed once: an ``optimization_barrier``, so that XLA does not duplicate a cheap
+    elementwise producer (a key's threefry hashes, the normals' ``erf_inv``) into every fusion that reads it. The
+    sensors' draws were recomputed per consumer, each element with its key's hashes again (the instant's 12
+    normals in ~5 fusions, the MRU's 6 with 3 fold-in hashes each: docs/model/sensing.md, "Cost"); bit for bit
+    the same numbers."""
+    return jax.lax.optimization_barrier(tree)
+
+
 def sense_key(noise_key: tuple[Array, Array]) -> Array:
     """The sensors' key of a sample (its noise key with ``SENSE_STREAM`` folded in): independent of the batch.
     ``jax.random.fold_in(key, SENSE_STREAM)`` computed on the key's two words (``rng.threefry2x32``)."""
     k1, k2 = (jnp.asarray(w).astype(jnp.uint32) for w in noise_key)
     w1, w2 = rng.threefry2x32(k1, k2, jnp.zeros((), jnp.uint32), jnp.asarray(SENSE_STREAM, jnp.uint32))
-    return jnp.stack([w1, w2])
+    return once(jnp.stack([w1, w2]))
 
 
 def draw(key: Array, i: Array, dtype, due: tuple[Array, Array, Array] | None = None) -> tuple[Array, Array]:
@@ -394,7 +408,7 @@ def draw(key: Array, i: Array, dtype, due: tuple[Array, Array, Array] | None = N
     ``due``: () bools, whether (gnss, marker, height) read at this instant, the same for every sample (the loop's
     schedule): their normals (and the marker's uniform) are drawn inside ``lax.cond(due)`` and are 0 otherwise
     (``sense`` flags those readings as not taken, so they are never used); None: all drawn."""
-    k1, k2 = rng.threefry2x32(key[0], key[1], jnp.zeros((), jnp.uint32), jnp.asarray(i).astype(jnp.uint32))
+    k1, k2 = once(rng.threefry2x32(key[0], key[1], jnp.zeros((), jnp.uint32), jnp.asarray(i).astype(jnp.uint32)))
 
     def gated(flag, n, start, fn=rng.normals_of):
         if due is None:
@@ -409,7 +423,7 @@ def draw(key: Array, i: Array, dtype, due: tuple[Array, Array, Array] | None = N
     normals = jnp.concatenate([rng.normals_of((k1, k2), 12), gated(g, 6, 12), gated(m, 3, 18), gated(h, 1, 21)],
                               axis=-1)
     uniform = gated(m, 1, 0, marker_uniform)[..., 0]
-    return normals.astype(dtype), uniform.astype(dtype)
+    return once((normals.astype(dtype), uniform.astype(dtype)))
 
 
 def sense(settings: Settings, params: Any, truth: tuple, aux: Array, normals: Array, uniform: Array,
@@ -533,8 +547,19 @@ def advance(est: EstimatorState, imu: Array, fix: Array, aux: Array, R_now: Arra
     ok = kalman.healthy(x, P)
     x, P = jnp.where(ok, x, jnp.nan), jnp.where(ok, P, jnp.nan)
     window = est.window if D == 0 else _window_slide(est.window, old_imu, imu, params.accel_phi)
-    output = predict_output(x, P, None if D == 0 else window, R_now, T, params)
+    count = None if periods is None or D == 0 else jnp.minimum(jnp.asarray(instant, jnp.int32), D)
+    output = predict_output(x, P, None if D == 0 else window, R_now, T, params, count)
     return EstimatorState(x, P, inputs, fixes, aux, est.mru, output, window)
+
+
+def unchecked_buffers(est: EstimatorState) -> EstimatorState:
+    """``est`` without the leaves the divergence check (``events._is_diverged``) need not read: the rings
+    (``inputs``, ``fixes``) and the MRU's link hold sensor rows computed from states the check has already passed
+    (the instant's truth is the step's start state, checked at the step before; the MRU's newest reading is of the
+    vessel state checked with it), so they are finite whenever those are; a non-finite row would reach ``x`` and
+    ``P`` (checked) when fused. Their ``isfinite`` reductions (~830 floats per sample and step) cost ~20 % of the
+    filter's program (docs/model/sensing.md, "Cost")."""
+    return est._replace(inputs=None, fixes=None, mru=None)
 
 
 # The ship's motion reference unit (MRU): it samples the deck's motion at every plant step, with white noise of
@@ -551,13 +576,15 @@ def mru_sigma(params: SensingParams, dtype) -> Array:
 def mru_draw(noise_key: tuple[Array, Array], i: Array, dtype) -> Array:
     """(6,) standard normals of the MRU's reading at plant step ``i`` (the reading of the state at ``i dt``):
     ``jax.random.normal(fold_in(fold_in(sense_key(noise_key), MRU_STREAM), i), (6,))``, written out with
-    ``rng.threefry2x32`` / ``rng.step_normals`` (the batched layout the turbulence uses: ``jax.random`` under
-    ``vmap`` is the slow path), so independent of the batch, the chunk and the filter's draws."""
+    ``rng.threefry2x32`` / ``rng.normals_of`` (structure-of-arrays: ``jax.random`` under ``vmap`` is the slow
+    path; the step's key computed ``once``, not again in every normal), so independent of the batch, the chunk
+    and the filter's draws."""
     w1, w2 = (jnp.asarray(w).astype(jnp.uint32) for w in noise_key)
     zero = jnp.zeros_like(w1)
     k1, k2 = rng.threefry2x32(w1, w2, zero, zero + np.uint32(SENSE_STREAM))  # fold_in: sense_key
     k1, k2 = rng.threefry2x32(k1, k2, zero, zero + np.uint32(MRU_STREAM))  # fold_in: the MRU's stream
-    return jnp.stack(rng.step_normals((k1, k2), i)).astype(dtype)
+    k1, k2 = once(rng.threefry2x32(k1, k2, zero, jnp.asarray(i).astype(jnp.uint32)))  # fold_in: the step
+    return once(rng.normals_of((k1, k2), 6).astype(dtype))  # = rng.step_normals's six, bit for bit
 
 
 def mru_reading(settings: Settings, params: Any, vessel: Any, noise_key: tuple[Array, Array], i: Array) -> Array:
