@@ -495,14 +495,10 @@ def initial(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Arr
     return attitude_initial(settings, params, y, noise_key, est) if settings.attitude == "estimated" else est
 
 
-def update(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array], i: Array) -> Any:
-    """``y`` with its estimator advanced to control instant ``i`` (plant step index; ``i == 0`` the first):
-    the sensors read (``sense``), the IMU input and measurements enter their buffers, the horizon filter fuses
-    the oldest (``fuse``), the output predictor gives the current estimate (``predict_output``). A covariance with
-    a non-positive diagonal entry, or a non-finite estimate, turns the estimate into NaN: the divergence check
-    (``events``) then marks the sample ``diverged`` (the summary's ``diverged_reason`` names the estimator)."""
-    if settings.attitude == "estimated":
-        return _update_estimated_attitude(settings, params, y, noise_key, i)
+def _sensed(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array], i: Array) -> tuple:
+    """The sensors at plant step ``i`` (a control instant), shared by both ``update`` paths: ``(est, T, instant,
+    truth, now, imu, fix, aux)``: the estimator state, the control period (s), the control instant, ``_truth``,
+    the () bools (gnss, marker, height) read at the instant, and ``sense``'s IMU row, measurement row and aux."""
     est: EstimatorState = y.estimator
     dtype = est.x.dtype
     T = jnp.asarray(settings.control_period_steps * settings.dt, dtype)
@@ -512,6 +508,18 @@ def update(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Arra
     now = tuple(jnp.asarray(False) if period == 0 else instant % period == 0 for period in (gnss_p, marker_p, height_p))
     normals, uniform = draw(sense_key(noise_key), instant, dtype, now)
     imu, fix, aux = sense(settings, params, truth, est.aux, normals, uniform, instant == 0, instant)
+    return est, T, instant, truth, now, imu, fix, aux
+
+
+def update(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array], i: Array) -> Any:
+    """``y`` with its estimator advanced to control instant ``i`` (plant step index; ``i == 0`` the first):
+    the sensors read (``sense``), the IMU input and measurements enter their buffers, the horizon filter fuses
+    the oldest (``fuse``), the output predictor gives the current estimate (``predict_output``). A covariance with
+    a non-positive diagonal entry, or a non-finite estimate, turns the estimate into NaN: the divergence check
+    (``events``) then marks the sample ``diverged`` (the summary's ``diverged_reason`` names the estimator)."""
+    if settings.attitude == "estimated":
+        return _update_estimated_attitude(settings, params, y, noise_key, i)
+    est, T, instant, truth, _, imu, fix, aux = _sensed(settings, params, y, noise_key, i)
     gnss, height, marker = settings.sensing_periods
     stamp = instant - settings.sensing_horizon  # the horizon's stamp, fused now (the same for every sample)
     due = tuple(jnp.asarray(False) if period == 0 else (stamp >= 0) & (stamp % period == 0)
@@ -743,16 +751,9 @@ def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_ke
     with ``v`` the relative-state filter's output velocity, ``tau_c = COMPENSATION_TIME_CONSTANT``; instant ``k``
     fuses ``R_hat^T rbar_{k-1}`` as (A3)'s ``f``. With a right attitude ``rbar = g e3`` (the filter's increments are
     (E1)'s); a tilt error shows as the GNSS corrections of ``v`` (the tilt's coupling with the velocity aiding)."""
-    est: EstimatorState = y.estimator
+    est, T, instant, truth, now, imu, fix, aux = _sensed(settings, params, y, noise_key, i)
     dtype = est.x.dtype
-    T = jnp.asarray(settings.control_period_steps * settings.dt, dtype)
-    instant = i // settings.control_period_steps
-    truth = _truth(settings, y)
-    gnss_p, height_p, marker_p = settings.sensing_periods
-    now = tuple(jnp.asarray(False) if period == 0 else instant % period == 0 for period in (gnss_p, marker_p, height_p))
-    normals, uniform = draw(sense_key(noise_key), instant, dtype, now)
     first = instant == 0
-    imu, fix, aux = sense(settings, params, truth, est.aux, normals, uniform, first, instant)
     # the attitude estimator at the current instant
     noise = attitude_noise(params, dtype)
     g, e3 = params.quad.gravity, jnp.asarray([0.0, 0.0, 1.0], dtype)
