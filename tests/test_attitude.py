@@ -194,3 +194,114 @@ def test_gravity_fix_is_gated_and_inflated_under_acceleration():
     np.testing.assert_array_equal(q2[0], q)
     np.testing.assert_array_equal(P2[0], P)
     assert roll < 0.1 and np.trace(P2[1]) < 6e-4
+
+
+# The manoeuvre (issue 24's consistency under manoeuvres): a scripted attitude manoeuvre with the true specific
+# force, the gravity fix reading ``R^T g e3 + b_a`` (the acceleration compensated exactly, the accelerometer biased
+# by its turn-on draw), roll and pitch swinging to 0.17 rad at 0.5 Hz while the yaw turns at 0.3 rad/s.
+MANOEUVRE_AMPLITUDE, MANOEUVRE_HZ, MANOEUVRE_YAW_RATE = 0.17, 0.5, 0.3
+ACCEL_ON, ACCEL_TAU, ACCEL_RW = 0.196, 300.0, 2.0 * 3.0e-3
+ACCEL_STEP = float(np.sqrt(ACCEL_RW**2 * ACCEL_TAU / 2.0 * (1.0 - np.exp(-2.0 * T / ACCEL_TAU))))
+NOISE_BIASED = NOISE._replace(accel_bias=jnp.asarray(ACCEL_ON), accel_bias_step=jnp.asarray(ACCEL_STEP),
+                              accel_phi=jnp.asarray(np.exp(-T / ACCEL_TAU)))
+N_MANOEUVRE = 1600  # 4 s at 400 Hz
+
+
+def _manoeuvre_rate(k):
+    """(3,) the body rate over period ``k`` -> ``k + 1``, rad/s: roll and pitch rates of a 0.17 rad swing at
+    0.5 Hz (in quadrature) and a constant yaw rate."""
+    w, t = 2 * np.pi * MANOEUVRE_HZ, jnp.asarray(k, jnp.float64) * T
+    return jnp.stack([MANOEUVRE_AMPLITUDE * w * jnp.cos(w * t), MANOEUVRE_AMPLITUDE * w * jnp.sin(w * t),
+                      jnp.full_like(t, MANOEUVRE_YAW_RATE)])
+
+
+def _run_manoeuvre(key, b0, dtheta0, sigma0, noise, n, nine):
+    """The estimator over ``n`` instants of the manoeuvre from level at yaw 0.3 rad, the truth's gyro bias from
+    ``b0[:3]`` and its accelerometer bias from ``b0[3:]`` (Gauss-Markov walks), the filter started at the truth
+    rotated by ``dtheta0`` with ``P0 = diag(sigma0^2)`` ((9,): the 6-state filter takes its first six) and zero
+    biases. ``nine``: the 9-state filter (the accelerometer bias estimated) or the 6-state one. Returns per instant
+    the error state (truth against estimate, (n, 9): the accelerometer bias's error is the truth's bias under the
+    6-state filter) and ``P`` ((n, 9, 9) or (n, 6, 6))."""
+    m = 9 if nine else 6
+    q_true0 = att.euler_to_quat(jnp.asarray([0.0, 0.0, 0.3]))
+    q0 = att.quat_mul(q_true0, att.quat_exp(dtheta0))
+
+    def body(carry, k):
+        q, b, P, q_true, bg, ba, omega_prev = carry
+        n_ = jax.random.normal(jax.random.fold_in(key, k), (13,), jnp.float64)
+        q_true = att.quat_mul(q_true, att.quat_exp(_manoeuvre_rate(k - 1) * T))
+        bg_next = noise.gyro_phi * bg + noise.gyro_bias_step * n_[0:3]
+        ba = noise.accel_phi * ba + noise.accel_bias_step * n_[10:13]
+        R_true = att.quat_to_rotation(q_true)
+        f = G * R_true[2, :] + ba + noise.accel_noise / jnp.sqrt(T) * n_[3:6]
+        psi = att.rotation_to_euler(R_true)[2] + noise.heading_noise * n_[6]
+        q, b, P = att.step(q, b, P, omega_prev, f, psi, T, noise, jnp.asarray(True), k % HEADING_EVERY == 0)
+        omega_meas = _manoeuvre_rate(k) + bg_next + noise.gyro_noise / jnp.sqrt(T) * n_[7:10]
+        b_a_est = b[3:] if nine else jnp.zeros(3)
+        e = jnp.concatenate([_log(att.quat_to_rotation(q).T @ R_true), bg_next - b[:3], ba - b_a_est])
+        return (q, b, P, q_true, bg_next, ba, omega_meas), (e, P)
+
+    n0 = jax.random.normal(jax.random.fold_in(key, 10**6), (3,))
+    omega_meas0 = _manoeuvre_rate(0) + b0[:3] + noise.gyro_noise / jnp.sqrt(T) * n0
+    carry = (q0, jnp.zeros(m - 3), jnp.diag(sigma0[:m] ** 2), q_true0, b0[:3], b0[3:], omega_meas0)
+    return jax.lax.scan(body, carry, jnp.arange(1, n + 1))[1]
+
+
+@pytest.fixture(scope="module")
+def manoeuvre_runs():
+    """One compiled program: 64 seeds of the 4 s manoeuvre through the 9-state filter and the 6-state one (the
+    same draws: the truth's biases, initial errors and sensor noise), each seed's turn-on biases and initial
+    error drawn from the prior."""
+    M = 64
+    sigma0 = jnp.asarray([0.01, 0.01, np.radians(1.0)] + [np.radians(0.5)] * 3 + [ACCEL_ON] * 3)
+    keys = jax.random.split(jax.random.PRNGKey(2024), M)
+    draws = jax.vmap(lambda k: jax.random.normal(jax.random.fold_in(k, 7), (9,)))(keys) * sigma0
+
+    @jax.jit
+    def run(keys, draws):
+        one = jax.vmap(lambda k, d, nine: _run_manoeuvre(k, d[3:], d[:3], sigma0, NOISE_BIASED, N_MANOEUVRE, nine),
+                       in_axes=(0, 0, None))
+        return one(keys, draws, True), one(keys, draws, False)
+
+    (e9, P9), (e6, P6) = run(keys, draws)
+    return tuple(np.asarray(a) for a in (e9, P9, e6, P6)) + (np.asarray(draws),)
+
+
+def _nees_inside(e, P, dims, settle):
+    """The fraction of instants (after ``settle``) whose NEES over ``dims`` averaged over the seeds lies inside
+    ``chi2(k M) / M``'s 95 % band, and that mean NEES's median."""
+    M, k = e.shape[0], len(dims)
+    lo, hi = stats.chi2.ppf([0.025, 0.975], k * M) / M
+    ee, PP = e[:, settle:, dims], P[:, settle:][:, :, dims][:, :, :, dims]
+    nees = np.einsum("mti,mti->mt", ee, np.linalg.solve(PP, ee[..., None])[..., 0]).mean(axis=0)
+    return ((nees >= lo) & (nees <= hi)).mean(), float(np.median(nees))
+
+
+def test_manoeuvre_nees_of_the_nine_state_filter_stays_in_its_band(manoeuvre_runs):
+    """Under the manoeuvre with a biased accelerometer, the 9-state filter's attitude NEES averaged over 64 seeds
+    lies inside ``chi2(3 M) / M``'s 95 % band at >= 90 % of the instants after the first 0.1 s, its full 9-state
+    NEES at >= 85 %; the 6-state filter of before (the bias in (A4)'s white noise) does not (below 50 %, its NEES
+    median above the band's top: the tilt carries ``b_a / g``, which its covariance does not)."""
+    e9, P9, e6, P6, _ = manoeuvre_runs
+    settle = 40
+    inside, _ = _nees_inside(e9, P9, [0, 1, 2], settle)
+    assert inside >= 0.9, inside
+    inside9, _ = _nees_inside(e9, P9, list(range(9)), settle)
+    assert inside9 >= 0.85, inside9
+    inside6, median6 = _nees_inside(e6, P6, [0, 1, 2], settle)
+    hi = stats.chi2.ppf(0.975, 3 * e6.shape[0]) / e6.shape[0]
+    assert inside6 < 0.5 and median6 > hi, (inside6, median6)
+
+
+def test_manoeuvre_bias_estimates_converge(manoeuvre_runs):
+    """After the 4 s manoeuvre the 9-state filter's accelerometer bias error's RMS over the seeds is below 0.5 of
+    the turn-on bias's (0.196 m/s^2) on the body x and y axes (separated from the tilt by the yaw's turn and the
+    swing) and its gyro bias error's below 0.35 of the turn-on's on every axis; both within 3 sigma of their
+    covariance for >= 95 % of the seed-axes."""
+    e9, P9, _, _, draws = manoeuvre_runs
+    end = e9[:, -1]
+    sig = np.sqrt(np.diagonal(P9[:, -1], axis1=1, axis2=2))
+    ratio_g = np.sqrt((end[:, 3:6] ** 2).mean(axis=0)) / np.sqrt((draws[:, 3:6] ** 2).mean(axis=0))
+    ratio_a = np.sqrt((end[:, 6:9] ** 2).mean(axis=0)) / ACCEL_ON
+    assert np.all(ratio_g < 0.35) and np.all(ratio_a[:2] < 0.5), (ratio_g, ratio_a)
+    assert (np.abs(end[:, 3:9]) <= 3 * sig[:, 3:9]).mean() >= 0.95

@@ -652,6 +652,10 @@ def flow(settings: Settings, s: dict) -> dict:
 # then reads its rotation in (E1) in place of the true one; the laws read its Euler angles and the bias-corrected
 # gyro. Its draws come from their own stream of the sensors' key (``attitude_draws``).
 
+# the AHRS's error state: True, [dtheta, b_g, b_a] (9; the accelerometer bias's tilt estimated, docs/model/sensing.md
+# "Attitude" (A9)-(A11)); False, [dtheta, b_g] (6; the cascade before, b_a in (A4)'s noise), kept for the consistency
+# bench's baseline (benchmarks/attitude_consistency.py); read at trace time
+AHRS_ACCEL_BIAS = True
 ATTITUDE_STREAM = 0x415454  # folded into the sensors' key: the attitude estimator's stream
 TILT_PRIOR = 0.01  # rad: the initial roll/pitch error's sigma (a levelled start; a stated choice)
 # s: the gravity fix's tilt time constant, 1 / ATT_W_ACC (PX4-Autopilot src/modules/attitude_estimator_q/
@@ -685,10 +689,11 @@ class AttitudeParams(NamedTuple):
 class AttitudeState(NamedTuple):
     """``EstimatorState.attitude`` (shapes never (3,), which the loop would turn into ``Vec3``).
 
-    x: (13,) ``[q (4) body to inertial, b_g (3) rad/s, v (3) m/s the relative-state filter's output velocity at
-    the last instant, r (3) m/s^2 the low-passed acceleration-compensated specific force, inertial (A8)]``.
-    P: (6, 6) the error's covariance ``[dtheta rad, db rad/s]``.   out: (6,) ``[phi, theta, psi, std phi, std theta,
-    std psi]`` rad, what the laws read (``psi`` continuous).
+    x: (16,) ``[q (4) body to inertial, b_g (3) rad/s, v (3) m/s the relative-state filter's output velocity at
+    the last instant, r (3) m/s^2 the low-passed acceleration-compensated specific force, inertial (A8), b_a (3)
+    m/s^2 the accelerometer bias, body]`` ((13,) without ``b_a`` when ``AHRS_ACCEL_BIAS`` is False).
+    P: (9, 9) the error's covariance ``[dtheta rad, db_g rad/s, db_a m/s^2]`` ((6, 6) without ``b_a``).
+    out: (6,) ``[phi, theta, psi, std phi, std theta, std psi]`` rad, what the laws read (``psi`` continuous).
     """
 
     x: Array
@@ -701,7 +706,7 @@ def attitude_noise(params: Any, dtype) -> ahrs.AttitudeNoise:
     sp, ap = params.sensing, params.attitude
     return ahrs.AttitudeNoise(*(jnp.asarray(v, dtype) for v in (
         sp.gyro_noise, sp.gyro_bias_step, sp.gyro_phi, sp.accel_noise, sp.accel_turn_on, ap.heading_noise,
-        params.quad.gravity, ap.motion)))
+        params.quad.gravity, ap.motion, sp.accel_bias_step, sp.accel_phi)))
 
 
 def attitude_draws(noise_key: tuple[Array, Array], i: Array, dtype) -> Array:
@@ -718,18 +723,20 @@ def attitude_initial(settings: Settings, params: Any, y: Any, noise_key: tuple[A
                      est: EstimatorState) -> EstimatorState:
     """``est`` with the attitude estimator's state at t = 0: the truth rotated by an error drawn from the prior
     ``N(0, diag(tilt^2, tilt^2, sigma_heading^2))``, zero bias estimate with ``P_b = sigma_on^2`` (the gyro's
-    turn-on bias, whose draw is the sensors' in ``initial``)."""
+    turn-on bias, whose draw is the sensors' in ``initial``), and (``AHRS_ACCEL_BIAS``) a zero accelerometer bias
+    estimate with ``P_a = sigma_a,on^2``, the relative-state filter's prior."""
     dtype = est.x.dtype
     ap, sp = params.attitude, params.sensing
     k = jax.random.fold_in(jax.random.fold_in(sense_key(noise_key), ATTITUDE_STREAM), 0x7FFFFFFF)
     n = jax.random.normal(k, (3,), jnp.float32).astype(dtype)
-    sig0 = jnp.stack([ap.tilt_prior, ap.tilt_prior, ap.heading_noise] + [sp.gyro_turn_on] * 3).astype(dtype)
+    sig0 = jnp.stack([ap.tilt_prior, ap.tilt_prior, ap.heading_noise] + [sp.gyro_turn_on] * 3
+                     + [sp.accel_turn_on] * (3 if AHRS_ACCEL_BIAS else 0)).astype(dtype)
     eta = as_array(vec3(y.quad.euler)).astype(dtype)
     q = ahrs.quat_mul(ahrs.euler_to_quat(eta), ahrs.quat_exp(sig0[:3] * n))
     P = jnp.diag(sig0**2)
     out = ahrs.euler_estimate(q, P, eta[2])
     r0 = params.quad.gravity * jnp.asarray([0.0, 0.0, 1.0], dtype)  # at rest: the specific force is g e3
-    x = jnp.concatenate([q, jnp.zeros((3,), dtype), est.output[3:6], r0])
+    x = jnp.concatenate([q, jnp.zeros((3,), dtype), est.output[3:6], r0] + [jnp.zeros((3,), dtype)] * AHRS_ACCEL_BIAS)
     return est._replace(attitude=AttitudeState(x, P, out))
 
 
@@ -761,7 +768,7 @@ def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_ke
     R_true = truth[3]
     f = R_true.T @ (imu[:3] + g * e3 + deck_dv)  # sense's specific force, body frame (E1 read backwards)
     att = est.attitude
-    q, b, P = att.x[:4], att.x[4:7], att.P
+    q, b, P = att.x[:4], jnp.concatenate([att.x[4:7], att.x[13:16]]), att.P  # b (3,) or (6,): [b_g, b_a]
     v_prev, rbar = att.x[7:10], att.x[10:13]
     qp, bp, Pp = ahrs.propagate(q, b, P, est.aux[12:15], T, noise)  # over the period before this instant
     q, b, P = jnp.where(first, q, qp), jnp.where(first, b, bp), jnp.where(first, P, Pp)
@@ -794,7 +801,7 @@ def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_ke
     v = est.output[3:6]
     r = R_hat @ f - deck_dv - (v - v_prev) / T  # (A8)
     rbar = jnp.where(first, rbar, rbar + (T / COMPENSATION_TIME_CONSTANT) * (r - rbar))
-    x = jnp.concatenate([q, b, v, rbar])
+    x = jnp.concatenate([q, b[:3], v, rbar, b[3:]])
     return y._replace(estimator=est._replace(attitude=AttitudeState(x, P, out)))
 
 

@@ -7,9 +7,14 @@ arXiv:1711.02508; sec. 7, the local (body-frame) angular error, the same as Mark
 Control Dyn. 26(2), 2003) restricted to the attitude and the gyro bias: the nominal state is a unit quaternion
 ``q`` (body to inertial, ``[w, x, y, z]``, Hamilton) and the bias estimate ``b`` (body frame, rad/s); the error
 state ``dx = [dtheta (3), db (3)]`` with ``R_true = R(q) Exp(dtheta)``, ``b_true = b + db``, covariance ``P``
-(6, 6). Propagation with the (noisy, biased) gyro at the control rate, corrections from the accelerometer's
-direction of gravity (gated and inflated under acceleration, as PX4 does: ``attitude_estimator_q_main.cpp`` and
-EKF2's ``gravity_fusion.cpp`` fuse it only for ``0.9 g < |f| < 1.1 g``) and from a heading fix.
+(6, 6). With the accelerometer bias (PX4 EKF2's delta-angle / delta-velocity bias states, restricted to the
+attitude: ``src/modules/ekf2/EKF/common.h`` ``StateSample``), ``b`` is (6,) ``[b_g rad/s, b_a m/s^2]`` and
+``dx = [dtheta, db_g, db_a]``, ``P`` (9, 9): the gravity fix then reads ``g R^T e3 + b_a``, so that the tilt's
+covariance carries the horizontal accelerometer bias's share, which the fix alone cannot separate from it (A9)-(A11).
+Every function takes either form; the shape of ``P`` (static) chooses. Propagation with the (noisy, biased) gyro
+at the control rate, corrections from the accelerometer's direction of gravity (gated and inflated under
+acceleration, as PX4 does: ``attitude_estimator_q_main.cpp`` and EKF2's ``gravity_fusion.cpp`` fuse it only for
+``0.9 g < |f| < 1.1 g``) and from a heading fix.
 
 Frames: inertial z up (the project's), so at rest the accelerometer reads ``f = R^T g e3`` (body frame, m/s^2).
 Euler angles are ZYX ``(phi, theta, psi)`` with ``R = Rz(psi) Ry(theta) Rx(phi)`` (``physics.rotations.rotation``).
@@ -27,6 +32,7 @@ from jax import Array
 from landing_jax.sensors import kalman
 
 N_ERROR = 6  # [dtheta (3) rad, db (3) rad/s]
+N_ERROR_ACCEL = 9  # [dtheta (3) rad, db_g (3) rad/s, db_a (3) m/s^2]
 ACCEL_GATE = 0.1  # fuse the gravity direction only for | |f| - g | < 0.1 g (PX4 attitude_estimator_q, EKF2 gravity)
 
 
@@ -39,6 +45,8 @@ class AttitudeNoise(NamedTuple):
     not estimated here).   heading_noise: the heading fix's sigma, rad.   gravity: g, m/s^2.   motion: the
     unmodelled acceleration's sigma per sample, m/s^2 (the accelerometer reads ``R^T (a + g e3)``: an acceleration
     ``a`` tilts the gravity fix; 0 at rest; ``motion_sigma`` sets it from PX4's complementary gain).
+    accel_bias_step: the accelerometer bias's Gauss-Markov step over one control period, m/s^2, and accel_phi its
+    transition (read only by the 9-state filter, which estimates the bias; ``accel_bias`` is then its prior only).
     """
 
     gyro_noise: Array
@@ -49,6 +57,8 @@ class AttitudeNoise(NamedTuple):
     heading_noise: Array
     gravity: Array
     motion: Array = 0.0
+    accel_bias_step: Array = 0.0
+    accel_phi: Array = 1.0
 
 
 def skew(w: Array) -> Array:
@@ -122,29 +132,44 @@ def propagate(q: Array, b: Array, P: Array, omega_meas: Array, T: Array, noise: 
 
     (Sola eqs. (260), (269), the angular random walk of a rate noise ``sigma_g / sqrt(T)`` per sample held over
     ``T``; the bias as the sensors' Gauss-Markov step). Exact for a constant true rate and bias (the nominal
-    integral of (A1) is the closed form of a constant rate). ``q`` (4,), ``b`` (3,), ``P`` (6, 6)."""
-    w = (omega_meas - b) * T
+    integral of (A1) is the closed form of a constant rate). ``q`` (4,), ``b`` (3,), ``P`` (6, 6).
+
+    With the accelerometer bias (``b`` (6,), ``P`` (9, 9)) it walks as the sensors' Gauss-Markov process::
+
+        b_a <- phi_a b_a,   F = [[R{.}^T, -T I, 0], [0, phi I, 0], [0, 0, phi_a I]],   Q_aa = sigma_ab^2 I      (A9)
+    """
+    w = (omega_meas - b[:3]) * T
     dq = quat_exp(w)
     q = quat_mul(q, dq)
     q = q / jnp.sqrt(jnp.sum(q**2))
     eye, zero = jnp.eye(3, dtype=P.dtype), jnp.zeros((3, 3), P.dtype)
-    F = jnp.block([[quat_to_rotation(dq).T, -T * eye], [zero, noise.gyro_phi * eye]])
-    Q = jnp.block([[noise.gyro_noise**2 * T * eye, zero], [zero, noise.gyro_bias_step**2 * eye]])
-    return q, noise.gyro_phi * b, F @ P @ F.T + Q
+    if P.shape[0] == N_ERROR:
+        F = jnp.block([[quat_to_rotation(dq).T, -T * eye], [zero, noise.gyro_phi * eye]])
+        Q = jnp.block([[noise.gyro_noise**2 * T * eye, zero], [zero, noise.gyro_bias_step**2 * eye]])
+        return q, noise.gyro_phi * b, F @ P @ F.T + Q
+    F = jnp.block([[quat_to_rotation(dq).T, -T * eye, zero], [zero, noise.gyro_phi * eye, zero],
+                   [zero, zero, noise.accel_phi * eye]])
+    Q = jnp.diag(jnp.concatenate([jnp.full((3,), noise.gyro_noise**2 * T), jnp.full((3,), noise.gyro_bias_step**2),
+                                  jnp.full((3,), noise.accel_bias_step**2)]).astype(P.dtype))
+    b = jnp.concatenate([noise.gyro_phi * b[:3], noise.accel_phi * b[3:]])
+    return q, b, F @ P @ F.T + Q
 
 
 def _inject(q: Array, b: Array, P: Array, dx: Array) -> tuple[Array, Array, Array]:
-    """The error state ``dx`` (6,) into the nominal one and the reset (Sola eqs. (282)-(287)): ``q <- q (x)
+    """The error state ``dx`` (6,) or (9,) into the nominal one and the reset (Sola eqs. (282)-(287)): ``q <- q (x)
     q{dtheta}``, ``b <- b + db``, ``P <- G P G^T`` with ``G = blockdiag(I - [dtheta / 2]x, I)``."""
     q = quat_mul(q, quat_exp(dx[:3]))
     q = q / jnp.sqrt(jnp.sum(q**2))
     eye, zero = jnp.eye(3, dtype=P.dtype), jnp.zeros((3, 3), P.dtype)
-    G = jnp.block([[eye - skew(0.5 * dx[:3]), zero], [zero, eye]])
+    if P.shape[0] == N_ERROR:
+        G = jnp.block([[eye - skew(0.5 * dx[:3]), zero], [zero, eye]])
+    else:
+        G = jnp.block([[eye - skew(0.5 * dx[:3]), zero, zero], [zero, eye, zero], [zero, zero, eye]])
     P = G @ P @ G.T
     return q, b + dx[3:], 0.5 * (P + P.T)
 
 
-def gravity_noise(f: Array, T: Array, noise: AttitudeNoise) -> Array:
+def gravity_noise(f: Array, T: Array, noise: AttitudeNoise, bias_estimated: bool = False) -> Array:
     """() the variance of one component of the gravity direction ``f / |f|`` (unitless, per axis)::
 
         sigma_z^2 = (sigma_a^2 / T + sigma_ba^2 + sigma_m^2) / g^2 + (max(| |f| - g | - 3 sigma_a / sqrt(T), 0) / g)^2
@@ -154,10 +179,12 @@ def gravity_noise(f: Array, T: Array, noise: AttitudeNoise) -> Array:
     acceleration ``sigma_m`` (``AttitudeNoise.motion``, ``motion_sigma``), plus the inflation by
     the specific force's departure from ``g`` beyond what the noise explains (3 sigma of one sample: a dead zone,
     so that at rest the fix's noise is the sensor's; outside it a lower bound of the unmodelled acceleration's
-    share)."""
+    share). ``bias_estimated`` (static): the 9-state filter's, whose state carries the bias: its sigma leaves
+    the noise (A10)."""
     g, white = noise.gravity, noise.accel_noise / jnp.sqrt(T)
     excess = jnp.maximum(jnp.abs(jnp.sqrt(jnp.sum(f**2)) - g) - 3.0 * white, 0.0) / g
-    return (white**2 + noise.accel_bias**2 + noise.motion**2) / g**2 + excess**2
+    bias = 0.0 if bias_estimated else noise.accel_bias**2
+    return (white**2 + bias + noise.motion**2) / g**2 + excess**2
 
 
 def motion_sigma(gyro_noise: float, T: float, tau: float, gravity: float) -> float:
@@ -180,15 +207,33 @@ def gravity_update(q: Array, b: Array, P: Array, f: Array, T: Array, noise: Atti
         z = f / |f|,   h = R(q)^T e3,   H = [[h]x, 0]   (R^T e3 = Exp(-dtheta) R(q)^T e3 ~ h + [h]x dtheta)     (A3)
 
     with the noise (A4), fused as three scalar rows (``kalman.update_sequential`` on the error state), only when
-    ``valid`` and ``| |f| - g | < ACCEL_GATE g`` (PX4's gate). ``f`` (3,) the specific force, body frame, m/s^2."""
+    ``valid`` and ``| |f| - g | < ACCEL_GATE g`` (PX4's gate). ``f`` (3,) the specific force, body frame, m/s^2.
+
+    With the accelerometer bias in the state (``b`` (6,), ``P`` (9, 9)) the fix predicts the biased reading's
+    direction (EKF2 ``gravity_fusion.cpp`` predicts the gravity direction alone; the bias added as its
+    accelerometer model ``f = R^T (a + g e3) + b_a`` has it)::
+
+        u = g h + b_a,   h_z = u / |u|,   Pi = (I - h_z h_z^T) / |u|,   H = [g Pi [h]x, 0, Pi]                 (A10)
+
+    (``d(u / |u|) = Pi du``; at ``b_a = 0`` ``Pi g [h]x = [h]x``: (A3)'s rows), its noise (A4) without the bias's
+    sigma (the state carries it)."""
     R = quat_to_rotation(q)
     h = R[2, :]  # R^T e3
     nf = jnp.sqrt(jnp.sum(f**2))
     z = f / jnp.where(nf > 0, nf, 1.0)
-    H = jnp.concatenate([skew(h), jnp.zeros((3, 3), P.dtype)], axis=1)
-    r = jnp.full((3,), gravity_noise(f, T, noise))
+    n = P.shape[0]
+    if n == N_ERROR:
+        H = jnp.concatenate([skew(h), jnp.zeros((3, 3), P.dtype)], axis=1)
+    else:  # (A10)
+        u = noise.gravity * h + b[3:]
+        nu = jnp.sqrt(jnp.sum(u**2))
+        hz = u / nu
+        Pi = (jnp.eye(3, dtype=P.dtype) - jnp.outer(hz, hz)) / nu
+        H = jnp.concatenate([noise.gravity * Pi @ skew(h), jnp.zeros((3, 3), P.dtype), Pi], axis=1)
+        h = hz
+    r = jnp.full((3,), gravity_noise(f, T, noise, n != N_ERROR))
     ok = valid & (jnp.abs(nf - noise.gravity) < ACCEL_GATE * noise.gravity)
-    dx, P_new = kalman.update_sequential(jnp.zeros((N_ERROR,), P.dtype), P, z - h, H, r, jnp.full((3,), ok))
+    dx, P_new = kalman.update_sequential(jnp.zeros((n,), P.dtype), P, z - h, H, r, jnp.full((3,), ok))
     q_new, b_new, P_new = _inject(q, b, P_new, dx)
     return jnp.where(ok, q_new, q), jnp.where(ok, b_new, b), jnp.where(ok, P_new, P)
 
@@ -202,10 +247,11 @@ def heading_update(q: Array, b: Array, P: Array, psi_meas: Array, noise: Attitud
     (the last row of the Euler-rate matrix: a local rotation ``dtheta`` moves ``psi`` as a body rate does), the
     innovation wrapped to [-pi, pi); fused when ``valid``."""
     eta = rotation_to_euler(quat_to_rotation(q))
-    H = jnp.concatenate([euler_rate_matrix(eta)[2], jnp.zeros((3,), P.dtype)])[None, :]
+    n = P.shape[0]
+    H = jnp.concatenate([euler_rate_matrix(eta)[2], jnp.zeros((n - 3,), P.dtype)])[None, :]
     innov = wrap(psi_meas - eta[2])[None]
     r = (noise.heading_noise**2)[None]
-    dx, P_new = kalman.update_sequential(jnp.zeros((N_ERROR,), P.dtype), P, innov, H, r, valid[None])
+    dx, P_new = kalman.update_sequential(jnp.zeros((n,), P.dtype), P, innov, H, r, valid[None])
     q_new, b_new, P_new = _inject(q, b, P_new, dx)
     return jnp.where(valid, q_new, q), jnp.where(valid, b_new, b), jnp.where(valid, P_new, P)
 
