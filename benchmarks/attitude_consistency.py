@@ -19,6 +19,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # this checkout's package
 
+GNSS_DELAY_S = 0.110  # s: the presets' GNSS delay (EKF2_GPS_DELAY), which the simulated heading fix does not have
 SETTLE_S = 0.1  # s: the first instants (the prior's transient) left out of the fractions
 
 IRIS_RTK = ['vehicle.preset="iris"', "simulation.dt_s=0.0025", 'sensing.preset="rtk"', 'controller.approach="pid"',
@@ -84,7 +85,11 @@ def consistency(est_att, truth_euler, aux, dt: float) -> dict:
            "rms": np.sqrt((err[:, k0:] ** 2).mean(axis=(0, 1))), "tilt_max": float(np.abs(eta[..., :2]).max()),
            "bg_err_max": float(np.abs(bg_err).max()), "bg_true_max": float(np.abs(aux[..., 9:12]).max()),
            "bg_inside3": float((np.abs(bg_err) <= 3 * sig_bg)[:, k0:].mean()),
-           "bg_err_end_rms": np.sqrt((bg_err[:, -1] ** 2).mean(axis=0))}
+           "bg_err_end_rms": np.sqrt((bg_err[:, -1] ** 2).mean(axis=0)),
+           "nees_profile": [float(nees.mean(axis=0)[int(round(t / dt)) - 1]) for t in (0.25, 0.5, 1, 1.5, 2, 2.5, 3)
+                            if int(round(t / dt)) <= n],
+           "sigma_rms": np.sqrt((out[:, k0:, 3:6] ** 2).mean(axis=(0, 1))),
+           "yaw_rate_max": float(np.abs(np.diff(np.unwrap(eta[..., 2], axis=1), axis=1)).max() / dt)}
     if P.shape[-1] == 9:  # the accelerometer bias in the error state: its error against the sensors' true bias
         ba_err = aux[..., 6:9] - x[..., 13:16]
         sig_ba = np.sqrt(np.diagonal(P, axis1=-2, axis2=-1)[..., 6:9])
@@ -98,8 +103,10 @@ def consistency(est_att, truth_euler, aux, dt: float) -> dict:
     return res
 
 
-def run(variant: str, seeds: int, seconds: float, offset: float, dtype: str):
-    """``(figures, compile + run seconds, status)`` of one variant (``estimation.AHRS_ACCEL_BIAS`` at trace time)."""
+def run(variant: str, seeds: int, seconds: float, offset: float, dtype: str, compensations=(None,)):
+    """``[(compensation, figures, compile + run seconds, status)]`` of one variant (``estimation.AHRS_ACCEL_BIAS``
+    at trace time), one program, run at each ``compensations`` (``AttitudeParams.compensation``; None: the
+    configuration's)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -109,13 +116,20 @@ def run(variant: str, seeds: int, seconds: float, offset: float, dtype: str):
 
     estimation.AHRS_ACCEL_BIAS = variant == "nine"
     params, settings = build(cfg.load_config(overrides=manoeuvre_overrides(seconds, offset, dtype)))
-    t0 = time.perf_counter()
-    fn = jax.jit(jax.vmap(lambda i: rollout(params, settings, jnp.asarray(0), i, record=True)))
-    out, (y, _) = fn(jnp.arange(seeds))
-    jax.block_until_ready(y.estimator.attitude.x)
-    wall = time.perf_counter() - t0
-    est = y.estimator
-    return consistency(est.attitude, y.quad.euler, est.aux, settings.dt), wall, np.asarray(out.status)
+    fn = jax.jit(jax.vmap(lambda p, i: rollout(p, settings, jnp.asarray(0), i, record=True), in_axes=(None, 0)))
+    results = []
+    for c in compensations:
+        p = params if c is None else params._replace(attitude=params.attitude._replace(
+            compensation=jnp.asarray(c, params.attitude.motion.dtype)))
+        t0 = time.perf_counter()
+        out, (y, _) = fn(p, jnp.arange(seeds))
+        jax.block_until_ready(y.estimator.attitude.x)
+        wall = time.perf_counter() - t0
+        est = y.estimator
+        c = float(params.attitude.compensation) if c is None else c
+        results.append((c, consistency(est.attitude, y.quad.euler, est.aux, settings.dt), wall,
+                        np.asarray(out.status)))
+    return results
 
 
 def main(argv=None) -> None:
@@ -125,6 +139,7 @@ def main(argv=None) -> None:
     ap.add_argument("--offset", type=float, default=1.0)
     ap.add_argument("--dtype", default="float32")
     ap.add_argument("--variants", default="six,nine")
+    ap.add_argument("--compensation", default="", help="comma-separated (A11) factors for the nine variant")
     args = ap.parse_args(argv)
     import numpy as np
 
@@ -132,21 +147,27 @@ def main(argv=None) -> None:
 
     print(machine(), flush=True)
     np.set_printoptions(precision=3, suppress=True)
+    comps = tuple(float(c) for c in args.compensation.split(",")) if args.compensation else (None,)
     for variant in args.variants.split(","):
-        res, wall, status = run(variant, args.seeds, args.seconds, args.offset, args.dtype)
-        print(f"\n== {variant}: {res['M']} seeds x {args.seconds} s, offset {args.offset} m, {args.dtype}; "
-              f"compile + run {wall:.0f} s; status {np.bincount(status, minlength=1).tolist()}; max |roll|,|pitch| "
-              f"{res['tilt_max']:.3f} rad", flush=True)
-        lo, hi = res["band"]
-        print(f"attitude NEES (mean over seeds) inside [{lo:.2f}, {hi:.2f}] at {100 * res['nees_inside']:.1f} % of "
-              f"instants; median {res['nees_median']:.2f}, max {res['nees_max']:.1f}")
-        print(f"inside 3 sigma (roll, pitch, yaw): {100 * res['inside3']} %;  RMS error {res['rms']} rad")
-        print(f"gyro bias: max |error| {res['bg_err_max']:.4f} rad/s (max |true| {res['bg_true_max']:.4f}); inside "
-              f"3 sigma {100 * res['bg_inside3']:.1f} %; RMS error at the end {res['bg_err_end_rms']}")
-        if "ba_inside3" in res:
-            s, e = res["ba_err_rms_start_end"]
-            print(f"accel bias: inside 3 sigma {100 * res['ba_inside3']:.1f} %; RMS error at {SETTLE_S} s {s}, at the "
-                  f"end {e} m/s^2; 9-state NEES inside its band at {100 * res['nees9_inside']:.1f} %")
+        for comp, res, wall, status in run(variant, args.seeds, args.seconds, args.offset, args.dtype,
+                                             comps if variant == "nine" else (None,)):
+            print(f"\n== {variant} (compensation {comp}): {res['M']} seeds x {args.seconds} s, offset {args.offset} m, "
+                  f"{args.dtype}; compile + run {wall:.0f} s; status {np.bincount(status, minlength=1).tolist()}; "
+                  f"max |roll|,|pitch| {res['tilt_max']:.3f} rad", flush=True)
+            lo, hi = res["band"]
+            print(f"attitude NEES (mean over seeds) inside [{lo:.2f}, {hi:.2f}] at {100 * res['nees_inside']:.1f} % of "
+                  f"instants; median {res['nees_median']:.2f}, max {res['nees_max']:.1f}")
+            print(f"mean NEES at 0.25, 0.5, 1, 1.5, 2, 2.5, 3 s: {np.round(res['nees_profile'], 2).tolist()}; "
+                  f"RMS sigma {res['sigma_rms']} rad")
+            print(f"inside 3 sigma (roll, pitch, yaw): {100 * res['inside3']} %;  RMS error {res['rms']} rad")
+            print(f"gyro bias: max |error| {res['bg_err_max']:.4f} rad/s (max |true| {res['bg_true_max']:.4f}); inside "
+                  f"3 sigma {100 * res['bg_inside3']:.1f} %; RMS error at the end {res['bg_err_end_rms']}")
+            print(f"heading: the truth's max |yaw rate| {res['yaw_rate_max']:.3f} rad/s, x the GNSS delay "
+                  f"{GNSS_DELAY_S} s = {res['yaw_rate_max'] * GNSS_DELAY_S:.4f} rad (the heading fix's sigma 0.0175)")
+            if "ba_inside3" in res:
+                s, e = res["ba_err_rms_start_end"]
+                print(f"accel bias: inside 3 sigma {100 * res['ba_inside3']:.1f} %; RMS error at {SETTLE_S} s {s}, "
+                      f"at the end {e} m/s^2; 9-state NEES inside its band at {100 * res['nees9_inside']:.1f} %")
 
 
 if __name__ == "__main__":

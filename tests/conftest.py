@@ -178,6 +178,10 @@ SLOW_TESTS = {
     "test_gyro_bias_estimate_converges_toward_the_turn_on_bias",
     "test_gradients_through_the_estimator_are_finite_and_match_finite_differences",
     "test_the_loop_flies_on_the_estimated_attitude",
+    # the attitude estimator under a manoeuvre (issue 24): the scripted 4 s manoeuvre through both AHRS forms (one
+    # 64-seed program, ~2.5 min loaded) and the Iris loop's 3 s manoeuvre (benchmarks/attitude_consistency.py)
+    "test_manoeuvre_nees_of_the_nine_state_filter_stays_in_its_band", "test_manoeuvre_bias_estimates_converge",
+    "test_the_estimate_is_consistent_under_a_manoeuvre",
     # the gear's lever against the programs without it (tests/test_contact_lever.py: 7 loop programs, bitwise)
     "test_the_gear_skipped_where_clear_changes_nothing_bitwise",
     "test_a_samples_result_does_not_depend_on_its_batch_mates", "test_rollout_with_the_lever_equals_rollout_without",

@@ -69,3 +69,18 @@ def test_simulate_records_the_attitude_estimate_and_the_figure_reads_it(tmp_path
     np.testing.assert_allclose(err, np.tile([0.1, -0.2, 6.2 - 2 * np.pi], (n, 1)), atol=1e-12)
     np.testing.assert_array_equal(std[:, 2], 0.03)
     assert plot_estimation(traj, tmp_path).exists()
+
+
+def test_the_estimate_is_consistent_under_a_manoeuvre():
+    """benchmarks/attitude_consistency.py's manoeuvre (the Iris on RTK from 1 m off its set point, 3 s, float32,
+    tilting to ~0.5 rad) over 32 seeds on the 9-state AHRS with the compensation's noise (A9)-(A11): the attitude
+    NEES averaged over the seeds lies inside ``chi2(3 M) / M``'s 95 % band at >= 85 % of the instants after 0.1 s
+    (89 % measured; the 6-state cascade of before: 0 %, its median NEES 38 against 3), roll and pitch lie inside
+    3 sigma at >= 97 % of the (seed, instant) pairs (57 % and 65 % before), the gyro and accelerometer bias errors
+    inside 3 sigma at >= 97 %."""
+    from benchmarks.attitude_consistency import run
+
+    ((_, res, _, status),) = run("nine", 32, 3.0, 1.0, "float32")
+    assert np.all(status == 0)
+    assert res["nees_inside"] >= 0.85 and np.all(res["inside3"][:2] >= 0.97), (res["nees_inside"], res["inside3"])
+    assert res["bg_inside3"] >= 0.97 and res["ba_inside3"] >= 0.97, (res["bg_inside3"], res["ba_inside3"])

@@ -679,11 +679,14 @@ GRAVITY_PERIOD = 0.01
 class AttitudeParams(NamedTuple):
     """``Params.attitude``: heading_noise () the GNSS heading fix's sigma, rad; tilt_prior () the initial roll and
     pitch errors' sigma, rad (the initial heading error's is ``heading_noise``); motion () the gravity fix's
-    unmodelled acceleration sigma, m/s^2 (``sensors.attitude.motion_sigma`` at ``ACCEL_TIME_CONSTANT``)."""
+    unmodelled acceleration sigma, m/s^2 (``sensors.attitude.motion_sigma`` at ``ACCEL_TIME_CONSTANT``);
+    compensation () the factor ``kappa`` on the relative-state filter's accelerometer bias covariance in the gravity
+    fix's noise (A11) (``sensors.attitude.compensation_factor``)."""
 
     heading_noise: Array
     tilt_prior: Array
     motion: Array
+    compensation: Array = 0.0
 
 
 class AttitudeState(NamedTuple):
@@ -775,7 +778,8 @@ def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_ke
 
     def gravity(qbP):  # every gravity_every instants (a real branch: the same for every sample)
         f_comp = ahrs.quat_to_rotation(qbP[0]).T @ rbar  # (A8): the compensated specific force, body frame
-        return ahrs.gravity_update(*qbP, f_comp, T, noise, jnp.asarray(True))
+        extra = None if qbP[2].shape[0] == ahrs.N_ERROR else params.attitude.compensation * est.P[6:9, 6:9]  # (A11)
+        return ahrs.gravity_update(*qbP, f_comp, T, noise, jnp.asarray(True), extra)
 
     every = gravity_every(settings)
     q, b, P = jax.lax.cond(~first & (instant % every == 0), gravity, lambda qbP: qbP, (q, b, P))

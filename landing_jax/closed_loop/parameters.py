@@ -50,7 +50,7 @@ from landing_jax.physics.vessel import (
     wave_acceleration_amplitude,
 )
 from landing_jax.prediction import PredictorSpec
-from landing_jax.sensors.attitude import motion_sigma
+from landing_jax.sensors.attitude import compensation_factor, motion_sigma
 from landing_jax.sensors.spec import (
     ACCEL_BIAS_CORRELATION_S,
     GYRO_BIAS_CORRELATION_S,
@@ -86,11 +86,13 @@ def sensing_parameters(spec: SensingSpec, a) -> SensingParams:
 
 def attitude_parameters(spec: SensingSpec, a, gravity: float) -> AttitudeParams:
     """The ``Params.attitude`` of ``sensing.attitude = "estimated"``: the heading fix's sigma (rad) and the initial
-    tilt's (rad, ``estimation.TILT_PRIOR``); the IMU's numbers are read from ``Params.sensing``."""
+    tilt's (rad, ``estimation.TILT_PRIOR``), the gravity fix's motion sigma (A7) and compensation factor (A11); the
+    IMU's numbers are read from ``Params.sensing``."""
     # the preset's gyro (not an override): the motion's sigma is the vehicle's, set once at the preset's gyro
     fusion = max(1, round(GRAVITY_PERIOD / spec.control_period_s)) * spec.control_period_s  # the fix's period, s
     motion = motion_sigma(IMU["imu_gyro_noise_density"], fusion, ACCEL_TIME_CONSTANT, float(gravity))
-    return AttitudeParams(a(spec.values["heading_noise_rad"]), a(TILT_PRIOR), a(motion))
+    compensation = compensation_factor(fusion, ACCEL_TIME_CONSTANT)  # (A11)
+    return AttitudeParams(a(spec.values["heading_noise_rad"]), a(TILT_PRIOR), a(motion), a(compensation))
 
 
 def build(config: cfg.Config, host: bool = False) -> tuple[Params, Settings]:

@@ -7,8 +7,8 @@ arXiv:1711.02508; sec. 7, the local (body-frame) angular error, the same as Mark
 Control Dyn. 26(2), 2003) restricted to the attitude and the gyro bias: the nominal state is a unit quaternion
 ``q`` (body to inertial, ``[w, x, y, z]``, Hamilton) and the bias estimate ``b`` (body frame, rad/s); the error
 state ``dx = [dtheta (3), db (3)]`` with ``R_true = R(q) Exp(dtheta)``, ``b_true = b + db``, covariance ``P``
-(6, 6). With the accelerometer bias (PX4 EKF2's delta-angle / delta-velocity bias states, restricted to the
-attitude: ``src/modules/ekf2/EKF/common.h`` ``StateSample``), ``b`` is (6,) ``[b_g rad/s, b_a m/s^2]`` and
+(6, 6). With the accelerometer bias (PX4 EKF2's ``_state.gyro_bias`` and ``_state.accel_bias``, restricted to the
+attitude; its gravity fusion corrects the reading by the latter), ``b`` is (6,) ``[b_g rad/s, b_a m/s^2]`` and
 ``dx = [dtheta, db_g, db_a]``, ``P`` (9, 9): the gravity fix then reads ``g R^T e3 + b_a``, so that the tilt's
 covariance carries the horizontal accelerometer bias's share, which the fix alone cannot separate from it (A9)-(A11).
 Every function takes either form; the shape of ``P`` (static) chooses. Propagation with the (noisy, biased) gyro
@@ -199,8 +199,21 @@ def motion_sigma(gyro_noise: float, T: float, tau: float, gravity: float) -> flo
     return gravity * gyro_noise * tau / T**0.5
 
 
-def gravity_update(q: Array, b: Array, P: Array, f: Array, T: Array, noise: AttitudeNoise, valid: Array
-                   ) -> tuple[Array, Array, Array]:
+def compensation_factor(T_fix: float, tau: float) -> float:
+    """The factor ``kappa`` on the compensation's error covariance in the gravity fix's per-fix variance (A11): the
+    fix reads the relative-state filter's accelerometer bias estimate (the cascade, (A8)), whose error is nearly
+    constant over the fix's averaging time ``tau`` (s); a first-order average over ``tau`` of fixes every ``T_fix``
+    (s) passes a constant error whole and white noise of variance ``r`` as ``r T_fix / (2 tau)`` (its equivalent
+    noise bandwidth ``1 / (4 tau)``), so the white-equivalent variance of an error of covariance ``C`` is::
+
+        kappa C,   kappa = 2 tau / T_fix                                                                      (A11)
+
+    (1000 for the 5 s fix at 100 Hz)."""
+    return 2.0 * tau / T_fix
+
+
+def gravity_update(q: Array, b: Array, P: Array, f: Array, T: Array, noise: AttitudeNoise, valid: Array,
+                   extra: Array | None = None) -> tuple[Array, Array, Array]:
     """The accelerometer's gravity direction (EKF2 ``gravity_fusion.cpp``'s measurement, up instead of NED's
     down)::
 
@@ -210,13 +223,19 @@ def gravity_update(q: Array, b: Array, P: Array, f: Array, T: Array, noise: Atti
     ``valid`` and ``| |f| - g | < ACCEL_GATE g`` (PX4's gate). ``f`` (3,) the specific force, body frame, m/s^2.
 
     With the accelerometer bias in the state (``b`` (6,), ``P`` (9, 9)) the fix predicts the biased reading's
-    direction (EKF2 ``gravity_fusion.cpp`` predicts the gravity direction alone; the bias added as its
-    accelerometer model ``f = R^T (a + g e3) + b_a`` has it)::
+    direction (EKF2's ``gravity_fusion.cpp``, PX4-Autopilot 1d0b530, fuses ``unit(f - b_a_hat)`` against the
+    gravity direction with a Jacobian in the attitude alone, its bias observed by the velocity fusion; here the
+    gravity fix is the AHRS's only observation of ``b_a``, so its Jacobian carries the bias's column)::
 
         u = g h + b_a,   h_z = u / |u|,   Pi = (I - h_z h_z^T) / |u|,   H = [g Pi [h]x, 0, Pi]                 (A10)
 
     (``d(u / |u|) = Pi du``; at ``b_a = 0`` ``Pi g [h]x = [h]x``: (A3)'s rows), its noise (A4) without the bias's
-    sigma (the state carries it)."""
+    sigma (the state carries it). ``extra`` (3, 3) m^2/s^4, body frame: the white-equivalent covariance of an
+    error of ``f`` beyond the noise (the compensation's, ``kappa C`` of ``compensation_factor``), added through
+    ``Pi`` to the rows' variances (their diagonal)::
+
+        r_i <- r_i + (Pi kappa C Pi^T)_ii                                                                      (A11)
+    """
     R = quat_to_rotation(q)
     h = R[2, :]  # R^T e3
     nf = jnp.sqrt(jnp.sum(f**2))
@@ -232,6 +251,8 @@ def gravity_update(q: Array, b: Array, P: Array, f: Array, T: Array, noise: Atti
         H = jnp.concatenate([noise.gravity * Pi @ skew(h), jnp.zeros((3, 3), P.dtype), Pi], axis=1)
         h = hz
     r = jnp.full((3,), gravity_noise(f, T, noise, n != N_ERROR))
+    if extra is not None:
+        r = r + jnp.diagonal(Pi @ extra @ Pi.T)
     ok = valid & (jnp.abs(nf - noise.gravity) < ACCEL_GATE * noise.gravity)
     dx, P_new = kalman.update_sequential(jnp.zeros((n,), P.dtype), P, z - h, H, r, jnp.full((3,), ok))
     q_new, b_new, P_new = _inject(q, b, P_new, dx)
