@@ -89,7 +89,9 @@ def consistency(est_att, truth_euler, aux, dt: float) -> dict:
            "nees_profile": [float(nees.mean(axis=0)[int(round(t / dt)) - 1]) for t in (0.25, 0.5, 1, 1.5, 2, 2.5, 3)
                             if int(round(t / dt)) <= n],
            "sigma_rms": np.sqrt((out[:, k0:, 3:6] ** 2).mean(axis=(0, 1))),
-           "yaw_rate_max": float(np.abs(np.diff(np.unwrap(eta[..., 2], axis=1), axis=1)).max() / dt)}
+           "yaw_rate_max": float(np.abs(np.diff(np.unwrap(eta[..., 2], axis=1), axis=1)).max() / dt),
+           "yaw_rate_p99": float(np.percentile(np.abs(np.diff(np.unwrap(eta[..., 2], axis=1), axis=1)), 99) / dt),
+           "yaw_rate_argmax_s": float(np.argmax(np.abs(np.diff(np.unwrap(eta[..., 2], axis=1), axis=1)).max(0)) * dt)}
     if P.shape[-1] == 9:  # the accelerometer bias in the error state: its error against the sensors' true bias
         ba_err = aux[..., 6:9] - x[..., 13:16]
         sig_ba = np.sqrt(np.diagonal(P, axis1=-2, axis2=-1)[..., 6:9])
@@ -162,8 +164,10 @@ def main(argv=None) -> None:
             print(f"inside 3 sigma (roll, pitch, yaw): {100 * res['inside3']} %;  RMS error {res['rms']} rad")
             print(f"gyro bias: max |error| {res['bg_err_max']:.4f} rad/s (max |true| {res['bg_true_max']:.4f}); inside "
                   f"3 sigma {100 * res['bg_inside3']:.1f} %; RMS error at the end {res['bg_err_end_rms']}")
-            print(f"heading: the truth's max |yaw rate| {res['yaw_rate_max']:.3f} rad/s, x the GNSS delay "
-                  f"{GNSS_DELAY_S} s = {res['yaw_rate_max'] * GNSS_DELAY_S:.4f} rad (the heading fix's sigma 0.0175)")
+            rmax, r99 = res["yaw_rate_max"], res["yaw_rate_p99"]
+            print(f"heading: the truth's |yaw rate| max {rmax:.3f} rad/s (at {res['yaw_rate_argmax_s']:.3f} s), 99th "
+                  f"percentile {r99:.3f} rad/s; x the GNSS delay {GNSS_DELAY_S} s = {rmax * GNSS_DELAY_S:.4f}, "
+                  f"{r99 * GNSS_DELAY_S:.4f} rad (the heading fix's sigma 0.0175)")
             if "ba_inside3" in res:
                 s, e = res["ba_err_rms_start_end"]
                 print(f"accel bias: inside 3 sigma {100 * res['ba_inside3']:.1f} %; RMS error at {SETTLE_S} s {s}, "

@@ -760,7 +760,10 @@ def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_ke
 
     with ``v`` the relative-state filter's output velocity, ``tau_c = COMPENSATION_TIME_CONSTANT``; instant ``k``
     fuses ``R_hat^T rbar_{k-1}`` as (A3)'s ``f``. With a right attitude ``rbar = g e3`` (the filter's increments are
-    (E1)'s); a tilt error shows as the GNSS corrections of ``v`` (the tilt's coupling with the velocity aiding)."""
+    (E1)'s); a tilt error shows as the GNSS corrections of ``v`` (the tilt's coupling with the velocity aiding).
+    Under ``AHRS_ACCEL_BIAS`` the fix's noise carries the relative-state filter's accelerometer bias covariance
+    ``est.P[6:9, 6:9]`` (body frame) times ``AttitudeParams.compensation`` (A11): the fix's tilt information is that
+    filter's bias estimate, whose error is nearly constant over the fix's averaging time."""
     est, T, instant, truth, now, imu, fix, aux = _sensed(settings, params, y, noise_key, i)
     dtype = est.x.dtype
     first = instant == 0
