@@ -86,8 +86,8 @@ def consistency(est_att, truth_euler, aux, dt: float) -> dict:
            "bg_err_max": float(np.abs(bg_err).max()), "bg_true_max": float(np.abs(aux[..., 9:12]).max()),
            "bg_inside3": float((np.abs(bg_err) <= 3 * sig_bg)[:, k0:].mean()),
            "bg_err_end_rms": np.sqrt((bg_err[:, -1] ** 2).mean(axis=0)),
-           "nees_profile": [float(nees.mean(axis=0)[int(round(t / dt)) - 1]) for t in (0.25, 0.5, 1, 1.5, 2, 2.5, 3)
-                            if int(round(t / dt)) <= n],
+           "nees_profile": {t: float(nees.mean(axis=0)[int(round(t / dt)) - 1]) for t in (0.25, 0.5, 1, 1.5, 2, 2.5, 3)
+                            if int(round(t / dt)) <= n},
            "sigma_rms": np.sqrt((out[:, k0:, 3:6] ** 2).mean(axis=(0, 1))),
            "yaw_rate_max": float(np.abs(np.diff(np.unwrap(eta[..., 2], axis=1), axis=1)).max() / dt),
            "yaw_rate_p99": float(np.percentile(np.abs(np.diff(np.unwrap(eta[..., 2], axis=1), axis=1)), 99) / dt),
@@ -128,7 +128,7 @@ def run(variant: str, seeds: int, seconds: float, offset: float, dtype: str, com
         jax.block_until_ready(y.estimator.attitude.x)
         wall = time.perf_counter() - t0
         est = y.estimator
-        c = float(params.attitude.compensation) if c is None else c
+        c = (float(params.attitude.compensation) if c is None else c) if variant == "nine" else "-"
         results.append((c, consistency(est.attitude, y.quad.euler, est.aux, settings.dt), wall,
                         np.asarray(out.status)))
     return results
@@ -159,7 +159,8 @@ def main(argv=None) -> None:
             lo, hi = res["band"]
             print(f"attitude NEES (mean over seeds) inside [{lo:.2f}, {hi:.2f}] at {100 * res['nees_inside']:.1f} % of "
                   f"instants; median {res['nees_median']:.2f}, max {res['nees_max']:.1f}")
-            print(f"mean NEES at 0.25, 0.5, 1, 1.5, 2, 2.5, 3 s: {np.round(res['nees_profile'], 2).tolist()}; "
+            profile = ", ".join(f"{t} s {v:.2f}" for t, v in res["nees_profile"].items())
+            print(f"mean NEES at {profile}; "
                   f"RMS sigma {res['sigma_rms']} rad")
             print(f"inside 3 sigma (roll, pitch, yaw): {100 * res['inside3']} %;  RMS error {res['rms']} rad")
             print(f"gyro bias: max |error| {res['bg_err_max']:.4f} rad/s (max |true| {res['bg_true_max']:.4f}); inside "
