@@ -18,7 +18,7 @@ sinusoids (with a constant) obeys (P1) exactly for p >= 2 m, so the forecast of 
 window holds enough rows (tests/test_prediction.py). (P2) is solved in the basis of the backward differences
 (P4), each column scaled to unit RMS (the same fit, better conditioned: in float32 the lag basis of a smooth
 record loses half the forecast's accuracy 2 s ahead), with a Tikhonov term at the float's rounding level on the
-lag coefficients of (P1) (P5, ``_solve_ridge_qr``: one QR of the stacked system), which selects the
+lag coefficients of (P1) (P5, ``_solve_ridge_qr``: one Householder QR of the stacked system), which selects the
 least-squares solution of least coefficient norm where the data do not determine it (docs/model/prediction.md).
 
 Everything here is pure JAX on arrays: no wave component, forcing or time enters; the history is what the
@@ -178,15 +178,64 @@ def _solve_ridge_qr(a: Array, b: Array, m: Array) -> Array:
     predictor of Kumaresan and Tufts 1982, whose extraneous roots lie inside the unit circle: the iterated
     forecast (P3) of a degenerate record, a pure sinusoid with p = 8, stays bounded); at ``lam`` of order eps it
     keeps the weakly excited directions a truncation would drop (in float32 those carry the forecast beyond 2 s).
-    Returns ``[c, a_1 .. a_p]``."""
+    The QR is ``householder_r`` and the triangular solve ``back_substitute``: elementwise XLA operations, no LAPACK
+    call (jaxlib's batched geqrf / trsm kernels block a thread of the intra-op pool while they wait for their
+    own tasks on it, which deadlocked the two host devices' programs; docs/performance.md).
+    ``a`` (rows, p + 1), ``b`` (rows,), ``m`` (p + 1, p + 1). Returns ``[c, a_1 .. a_p]`` (p + 1,)."""
+    r = householder_r(_stacked_ridge(a, b, m), a.shape[1])  # (rows + p + 1, p + 2): [R, Q^T rhs] on top
+    p1 = a.shape[1]
+    return m @ back_substitute(r[:p1, :p1], r[:p1, p1])
+
+
+def _solve_ridge_qr_lapack(a: Array, b: Array, m: Array) -> Array:
+    """``_solve_ridge_qr`` by LAPACK (``jnp.linalg.qr``, geqrf, and ``solve_triangular``, trsm): the fit as it was
+    solved before the deadlock fix, the reference of tests/test_prediction.py (one device, outside the loop)."""
+    p1 = a.shape[1]
+    r = jnp.linalg.qr(_stacked_ridge(a, b, m), mode="r")  # (p + 2, p + 2): [R, Q^T rhs]
+    beta = jax.scipy.linalg.solve_triangular(r[:p1, :p1], r[:p1, p1], lower=False)
+    return m @ beta
+
+
+def _stacked_ridge(a: Array, b: Array, m: Array) -> Array:
+    """(rows + p + 1, p + 2) the stacked system of (P5): ``[a b; sqrt(lam) M 0]``."""
     eps = jnp.finfo(a.dtype).eps
     lam = RIDGE_EPS * eps * jnp.sum(a * a) / jnp.sum(m * m)
     p1 = a.shape[1]
     top = jnp.concatenate([a, b[:, None]], axis=1)
     bottom = jnp.concatenate([jnp.sqrt(lam) * m, jnp.zeros((p1, 1), a.dtype)], axis=1)
-    r = jnp.linalg.qr(jnp.concatenate([top, bottom], axis=0), mode="r")  # (p + 2, p + 2): [R, Q^T rhs]
-    beta = jax.scipy.linalg.solve_triangular(r[:p1, :p1], r[:p1, p1], lower=False)
-    return m @ beta
+    return jnp.concatenate([top, bottom], axis=0)
+
+
+def householder_r(s: Array, columns: int) -> Array:
+    """``Q^T s`` of ``s`` (rows, n) after the Householder reflections of its first ``columns`` columns
+    (Golub and Van Loan, Matrix Computations, 4th ed., alg. 5.1.1 and 5.2.1): the top ``columns`` rows hold R's
+    upper triangle (LAPACK's sign convention, ``R_kk = -sign(s_kk) |s_k:,k|``), zeros below it, and the
+    transformed remaining columns (a right-hand side: ``Q^T b``).
+
+    Written as masked elementwise operations and reductions over the rows (a static loop of ``columns``
+    reflections), so under ``vmap`` it vectorises over the batch and lowers to no custom call.
+    A zero column is left as it is (``tau = 0``)."""
+    rows = jnp.arange(s.shape[0])
+    for k in range(columns):
+        x = jnp.where(rows >= k, s[:, k], 0.0)
+        norm = jnp.sqrt(jnp.sum(x * x))
+        alpha = jnp.where(s[k, k] >= 0, -norm, norm)  # the new diagonal: no cancellation in v_k = x_k - alpha
+        v = x - jnp.where(rows == k, alpha, 0.0)
+        vv = 2.0 * norm * (norm + jnp.abs(s[k, k]))  # v^T v
+        tau = jnp.where(vv > 0, 2.0 / jnp.where(vv > 0, vv, 1.0), 0.0)
+        s = s - (tau * v)[:, None] * (v @ s)[None, :]  # (I - tau v v^T) s
+        s = s.at[:, k].set(jnp.where(rows == k, alpha, jnp.where(rows > k, 0.0, s[:, k])))  # R_kk, zeros below
+    return s
+
+
+def back_substitute(r: Array, y: Array) -> Array:
+    """(n,) ``x`` with ``R x = y`` for the upper triangle of ``r`` (n, n) and ``y`` (n,), by back substitution (a
+    static loop of n rows: no custom call)."""
+    n = r.shape[0]
+    x = jnp.zeros_like(y)
+    for i in reversed(range(n)):
+        x = x.at[i].set((y[i] - jnp.dot(r[i], x)) / r[i, i])  # x_j = 0 for j <= i still; R_ij, j < i, not read
+    return x
 
 
 def _solve_svd(a: Array, b: Array, m: Array) -> Array:
