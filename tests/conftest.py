@@ -162,6 +162,7 @@ SLOW_TESTS = {
     # the look-ahead trigger in the loop (tests/test_prediction.py: one compiled mission, two seas)
     "test_predicted_trigger_never_reads_the_future", "test_predicted_descent_starts_only_on_a_quiet_forecast",
     "test_oracle_future_is_the_motion_the_loop_meets",
+    "test_the_forecast_runs_on_two_host_devices",  # a two-host-device subprocess (the predicted record's deadlock)
     # touchdown contact through the loop (tests/test_contact.py: a float64 landing with its history, ~45 s loaded)
     "test_loop_rests_at_the_static_deflection_and_is_secured", "test_loop_verdict_and_columns",
     # substeps against the uniform fine step, and the Iris on its gear (two float64 programs, issue 26)

@@ -8,6 +8,7 @@ bit), and the oracle's future is the motion the loop then meets."""
 
 from __future__ import annotations
 
+import functools
 import math
 import types
 
@@ -62,6 +63,102 @@ def test_forecast_of_two_sinusoids_is_exact():
     x = 0.5 * np.sin(0.55 * t) + 0.2 * np.cos(1.3 * t + 0.3)
     f = np.asarray(_forecast(_state(x[:60]), 8, steps))[0]
     np.testing.assert_allclose(f, x[60:], atol=1e-7)
+
+
+def test_householder_qr_and_back_substitution_equal_lapack():
+    """``householder_r`` and ``back_substitute`` (the fit's QR and triangular solve in elementwise XLA ops) against
+    NumPy's LAPACK QR (geqrf: the same sign convention, R_kk = -sign(a_kk) |a_k:,k|) and solve, float64."""
+    rng = np.random.default_rng(7)
+    s = rng.standard_normal((61, 10))
+    s[:, 3] *= 1e-4  # a weak column, as the stack's ridge rows
+    r = np.asarray(jax.jit(pred.householder_r, static_argnums=1)(jnp.asarray(s), 9))
+    q, ref = np.linalg.qr(s[:, :9])
+    np.testing.assert_allclose(np.triu(r[:9, :9]), ref, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(r[9:, :9], 0.0, atol=0)  # zeros below R
+    np.testing.assert_allclose(r[:9, 9], q.T @ s[:, 9], rtol=0, atol=1e-13)  # the right-hand side: Q^T b
+    np.testing.assert_allclose(np.linalg.norm(r[9:, 9]), np.linalg.norm(s[:, 9] - q @ (q.T @ s[:, 9])), rtol=1e-12)
+    x = np.asarray(jax.jit(pred.back_substitute)(jnp.asarray(ref), jnp.asarray(s[:9, 9])))
+    np.testing.assert_allclose(x, np.linalg.solve(ref, s[:9, 9]), rtol=1e-11)
+
+
+def test_forecast_equals_the_lapack_fits_forecast():
+    """The loop's fit (``_solve_ridge_qr``: Householder in XLA) forecasts as the LAPACK QR + trsm fit it replaced
+    (``_solve_ridge_qr_lapack``), float64, on records of one, two and twenty sinusoids, full and growing windows. The
+    coefficients themselves differ by up to 3e-6 on the one-sinusoid record: there the data leave 6 of the 9
+    directions to the ridge's rounding-level weight, so round-off moves them along directions the forecast does not
+    see."""
+    t = 0.5 * np.arange(80)
+    rng = np.random.default_rng(3)
+    records = [0.8 * np.cos(0.71 * t - 1.1) + 0.25, 0.5 * np.sin(0.55 * t) + 0.2 * np.cos(1.3 * t + 0.3),
+               sum(rng.uniform(0.05, 0.3) * np.sin(w * t + rng.uniform(0, 6)) for w in rng.uniform(0.3, 1.5, 20))]
+
+    def forecast(solve, x, count):
+        a, b, m, mean, scale = pred._design(x, count, 8)
+        return pred.ar_forecast(x, solve(a, b, m), mean, scale, 20)
+
+    ours = jax.jit(functools.partial(forecast, pred._solve_ridge_qr))
+    lapack = jax.jit(functools.partial(forecast, pred._solve_ridge_qr_lapack))
+    for k, x in enumerate(records):
+        for count in (60, 24):
+            hist = jnp.asarray(np.where(np.arange(60) >= 60 - count, x[:60], 0.0))
+            c = jnp.asarray(count, jnp.int32)
+            new, ref = np.asarray(ours(hist, c)), np.asarray(lapack(hist, c))
+            np.testing.assert_allclose(new, ref, rtol=0, atol=1e-9, err_msg=f"record {k}, count {count}")
+            if k < 2:  # the exact records: both are exact
+                np.testing.assert_allclose(new, x[60:], rtol=0, atol=1e-11)
+
+
+def test_the_forecast_calls_no_lapack_kernel():
+    """The trigger's forecast lowers to no custom call: jaxlib's batched LAPACK kernels (geqrf, trsm) wait on their
+    own tasks in XLA's intra-op thread pool, whose threads the host devices' programs occupy (the deadlock below)."""
+    fc = jax.jit(jax.vmap(lambda h: pred.forecast(pred.PredictorState(h, jnp.asarray(60, jnp.int32),
+                                                                      jnp.zeros((), h.dtype)), 8, 12)))
+    text = fc.lower(jax.ShapeDtypeStruct((64, 6, 60), jnp.float32)).as_text()
+    assert "custom_call" not in text
+
+
+# Two host devices, each shard a loop whose body forecasts a batch of histories (as the engine's shard_map of
+# rollout_batch does) beside an independent op: with the LAPACK fit both devices' programs blocked in geqrf, each
+# waiting for tasks queued behind the other on the 2-thread intra-op pool (the bench's predicted-trigger record).
+TWO_DEVICE_FORECAST = """
+import jax, jax.numpy as jnp, numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+from landing_jax import prediction as pred
+mesh = Mesh(np.array(jax.local_devices()), ("s",))
+assert len(jax.local_devices()) == 2
+def shard(h):
+    def body(i, carry):
+        h, acc = carry
+        f = jax.vmap(lambda x: pred.forecast(pred.PredictorState(x, jnp.asarray(60, jnp.int32), jnp.zeros((), x.dtype)),
+                                             8, 12))(h)
+        return h * 0.999 + 1e-3 * f[..., :1].mean(), acc + f.sum()
+    h2, acc = jax.lax.fori_loop(0, 20, body, (h, jnp.zeros((), h.dtype)))
+    return h2 + 0 * jnp.cumsum(jnp.sin(h), axis=-1), acc[None]
+fn = jax.jit(jax.shard_map(shard, mesh=mesh, in_specs=P("s"), out_specs=(P("s"), P("s")), check_vma=False))
+h = np.sin(0.3 * np.arange(60) + 0.1 * np.arange(64 * 6).reshape(64, 6, 1)).astype(np.float32)
+out = jax.block_until_ready(fn(jax.device_put(h, NamedSharding(mesh, P("s")))))
+print("finite", bool(np.all(np.isfinite(np.asarray(out[1])))))
+"""
+
+
+def test_the_forecast_runs_on_two_host_devices():
+    """Regression (the bench's predicted-trigger record hung on two host devices): the two-device program finishes
+    (a subprocess with a timeout; the LAPACK fit deadlocked it at this batch)."""
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_", "XLA_"))}
+    env.update(JAX_PLATFORMS="cpu", XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    try:
+        proc = subprocess.run([sys.executable, "-c", TWO_DEVICE_FORECAST], cwd=ROOT, env=env, capture_output=True,
+                              text=True, timeout=300)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the two-device forecast did not finish in 300 s (a deadlock)")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "finite True" in proc.stdout
 
 
 @pytest.fixture(scope="module")
