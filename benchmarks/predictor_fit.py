@@ -1,7 +1,9 @@
 """Back-to-back cost of the look-ahead trigger's AR fit (issue 27): the bench's "trigger" model (the sweep's mission
 scenario on the spectral sea, 64 components, float32) under the quiescence trigger, the predicted trigger with
-today's fit (``prediction.ar_fit``: one QR of the stacked Tikhonov system) and the predicted trigger with the
-previous fit (``prediction.ar_fit_svd``: the truncated SVD), one process, the same batch and steps.
+today's fit (``prediction.ar_fit``: one Householder QR of the stacked Tikhonov system in XLA ops), the same fit by
+LAPACK (``prediction.ar_fit_lapack``: geqrf and trsm, the loop's until the two-host-device deadlock) and the predicted
+trigger with the first fit (``prediction.ar_fit_svd``: the truncated SVD), one process (one device), the same batch
+and steps.
 
 ``python benchmarks/predictor_fit.py [--batch 256] [--steps 800] [--rounds 5]``
 ``python benchmarks/predictor_fit.py --accuracy``: the two fits' relative RMS forecast error on the spectral sea
@@ -47,6 +49,7 @@ def main(argv=None) -> None:
     programs = {}
     fit = pred.ar_fit
     for name, trigger, fitter in (("quiescence", "quiescence", fit), ("predicted_qr", "predicted", fit),
+                                  ("predicted_qr_lapack", "predicted", pred.ar_fit_lapack),
                                   ("predicted_svd", "predicted", pred.ar_fit_svd)):
         params, settings = bench._model("float32", "spectrum", 64, None, trigger)
         params = bench._with_time_limit(params, args.steps * settings.dt)
@@ -100,7 +103,7 @@ def accuracy() -> None:
         series.append(np.stack([disp[:, 0], rate[:, 0], disp[:, 1], disp[:, 2]]))
     series = np.asarray(series)
     std = series.std(axis=(0, 2))
-    for name, fitter in (("svd", pred.ar_fit_svd), ("qr", pred.ar_fit)):
+    for name, fitter in (("svd", pred.ar_fit_svd), ("qr_lapack", pred.ar_fit_lapack), ("qr", pred.ar_fit)):
         for dtype in (np.float64, np.float32):
             def channel(x, fitter=fitter):
                 coef, mean, scale = fitter(x, jnp.asarray(n, jnp.int32), 8)

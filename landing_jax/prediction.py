@@ -128,6 +128,14 @@ def ar_fit(x: Array, count: Array, order: int) -> tuple[Array, Array, Array]:
     return _solve_ridge_qr(a, b, m), mean, scale
 
 
+def ar_fit_lapack(x: Array, count: Array, order: int) -> tuple[Array, Array, Array]:
+    """``ar_fit`` with its QR and triangular solve by LAPACK (``_solve_ridge_qr_lapack``), as the loop solved it
+    before the two-host-device deadlock (docs/performance.md); the reference of benchmarks/predictor_fit.py. Not
+    for a program that runs on several host devices."""
+    a, b, m, mean, scale = _design(x, count, order)
+    return _solve_ridge_qr_lapack(a, b, m), mean, scale
+
+
 def ar_fit_svd(x: Array, count: Array, order: int) -> tuple[Array, Array, Array]:
     """``ar_fit`` as it was solved before (the reference of benchmarks/predictor_fit.py): the truncated SVD of the
     regressor matrix (``_solve_svd``); 3-4x the cost, and in float32 less accurate beyond 2 s
