@@ -238,11 +238,11 @@ def householder_r(s: Array, columns: int) -> Array:
 
 def back_substitute(r: Array, y: Array) -> Array:
     """(n,) ``x`` with ``R x = y`` for the upper triangle of ``r`` (n, n) and ``y`` (n,), by back substitution (a
-    static loop of n rows: no custom call)."""
+    static loop of n rows: no custom call). Entries below the diagonal must be finite (they multiply zeros)."""
     n = r.shape[0]
     x = jnp.zeros_like(y)
     for i in reversed(range(n)):
-        x = x.at[i].set((y[i] - jnp.dot(r[i], x)) / r[i, i])  # x_j = 0 for j <= i still; R_ij, j < i, not read
+        x = x.at[i].set((y[i] - jnp.dot(r[i], x)) / r[i, i])  # x_j = 0 for j <= i yet: r_ij, j < i, count 0
     return x
 
 
