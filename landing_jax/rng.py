@@ -67,19 +67,32 @@ def step_normals(key: tuple[Array, Array], i: Array) -> tuple[Array, ...]:
 
 
 
+def _uniform_bits(k1: Array, k2: Array, j: int) -> Array:
+    """The float32 uniform on [0, 1) of counter ``(0, j)`` under key words ``k1``, ``k2`` (any one shape)."""
+    b1, b2 = threefry2x32(k1, k2, jnp.zeros_like(k1), jnp.zeros_like(k1) + np.uint32(j))
+    bits = jax.lax.shift_right_logical(b1 ^ b2, np.uint32(9)) | np.uint32(0x3F800000)
+    return jax.lax.bitcast_convert_type(bits, jnp.float32) - np.float32(1.0)
+
+
 def uniform_of(key: tuple[Array, Array], n: int, start: int = 0) -> Array:
     """``jax.random.uniform(key, (start + n,))[start:]`` (float32, [0, 1)) of the key's two words ``key``
-    (partitionable counters ``(0, j)``): one hash over the (n,) counters, straight-line rounds (a (B, n) block
-    under ``vmap``)."""
-    k1, k2 = jnp.asarray(key[0])[..., None], jnp.asarray(key[1])[..., None]
-    j = jnp.arange(start, start + n, dtype=jnp.uint32)
-    b1, b2 = threefry2x32(k1, k2, jnp.zeros_like(j), j)
-    bits = jax.lax.shift_right_logical(b1 ^ b2, np.uint32(9)) | np.uint32(0x3F800000)
-    return jnp.maximum(np.float32(0.0), jax.lax.bitcast_convert_type(bits, jnp.float32) - np.float32(1.0))
+    (partitionable counters ``(0, j)``), shape ``key[0].shape + (n,)``.
+
+    Each counter's hash is computed on the key words' own shape (a (B,) vector under ``vmap``: straight-line rounds
+    over the batch, the lanes the samples), then the ``n`` are stacked. The same bits as one hash over a (B, n)
+    block of counters, ~3x cheaper on XLA:CPU (AVX2): the (B, n) block's minor dimension is ``n`` (12 or 6 lanes),
+    which vectorised poorly (docs/model/sensing.md, "Cost")."""
+    k1, k2 = jnp.asarray(key[0]), jnp.asarray(key[1])
+    u = [jnp.maximum(np.float32(0.0), _uniform_bits(k1, k2, j)) for j in range(start, start + n)]
+    return jnp.stack(u, axis=-1)
 
 
 def normals_of(key: tuple[Array, Array], n: int, start: int = 0) -> Array:
     """``jax.random.normal(key, (start + n,))[start:]`` (float32) of the key's two words ``key``, as
-    ``uniform_of``."""
-    u = jnp.maximum(_LO, uniform_of(key, n, start) * (np.float32(1.0) - _LO) + _LO)  # uniform on [lo, 1), as jax.random
-    return np.float32(np.sqrt(2.0)) * jax.lax.erf_inv(u)
+    ``uniform_of`` (each counter on the key words' shape, then stacked)."""
+    k1, k2 = jnp.asarray(key[0]), jnp.asarray(key[1])
+    out = []
+    for j in range(start, start + n):
+        u = jnp.maximum(_LO, _uniform_bits(k1, k2, j) * (np.float32(1.0) - _LO) + _LO)  # on [lo, 1), as jax.random
+        out.append(np.float32(np.sqrt(2.0)) * jax.lax.erf_inv(u))
+    return jnp.stack(out, axis=-1)

@@ -353,6 +353,11 @@ def test_sensor_draws_equal_jax_random_bitwise():
     np.testing.assert_array_equal(np.asarray(off[0])[12:22], 0.0)
     np.testing.assert_array_equal(np.asarray(off[0])[:12], np.asarray(full[0])[:12])
     np.testing.assert_array_equal(np.asarray(off[0])[22:], np.asarray(full[0])[22:])
+    # the MRU's six normals of plant step i: its own stream of the sensors' key
+    mru = jax.jit(jax.vmap(lambda a, b, i: estimation.mru_draw((a, b), i, jnp.float32)))(*w, i)
+    ref = jax.jit(jax.vmap(lambda a, b, i: jax.random.normal(jax.random.fold_in(jax.random.fold_in(
+        reference((a, b), i)[0], estimation.MRU_STREAM), i), (6,), jnp.float32)))(*w, i)
+    np.testing.assert_array_equal(np.asarray(mru), np.asarray(ref))
 
 
 def test_presets_that_differ_only_in_numbers_share_one_program():

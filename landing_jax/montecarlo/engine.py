@@ -123,6 +123,15 @@ def group_models(scenarios: tuple[Scenario, ...]) -> dict[str, tuple[Params, Set
     return models
 
 
+def device_chunk(settings: Settings) -> int:
+    """Samples per chunk of a device's shard (``compiled_batch``; 0: never chunked): ``FLOAT64_DEVICE_CHUNK``
+    (``FLOAT32_DEVICE_CHUNK``) for a float64 (float32) program. Read when a program is traced."""
+    if settings.dtype == "float64":
+        return FLOAT64_DEVICE_CHUNK
+    # the continuous loop only: the discrete/contact program's landings moved with chunks (issue 29)
+    return 0 if settings.discrete or settings.contact else FLOAT32_DEVICE_CHUNK
+
+
 @functools.lru_cache(maxsize=16)
 def compiled_batch(settings: Settings, devices: tuple = ()):
     """``jit`` of ``f(params, seed, indices (B,)) -> Outcome`` batched over samples.
@@ -135,10 +144,7 @@ def compiled_batch(settings: Settings, devices: tuple = ()):
     """
     def run(params, seed, indices):
         n = indices.shape[0]
-        if settings.dtype == "float64":
-            chunk = FLOAT64_DEVICE_CHUNK
-        else:  # the continuous loop only: the discrete/contact program's landings moved with chunks (issue 29)
-            chunk = 0 if settings.discrete or settings.contact else FLOAT32_DEVICE_CHUNK
+        chunk = device_chunk(settings)
         if not chunk or n <= chunk or n % chunk:
             return rollout_batch(params, settings, seed, indices)
         # a large shard: its chunks one after another (lax.map), each a cache-sized batch; a
