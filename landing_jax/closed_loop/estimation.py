@@ -398,6 +398,16 @@ def sense_key(noise_key: tuple[Array, Array]) -> Array:
     return once(jnp.stack([w1, w2]))
 
 
+def stream_keys(noise_key: tuple[Array, Array]) -> tuple[Array, tuple[Array, Array]]:
+    """The sensors' keys of a sample, constant along its flight (``SampleContext.sensor_keys``): ``(sense_key (2,),
+    the MRU stream's key words fold_in(sense_key, MRU_STREAM))``. Computed once per sample, so that the loop's steps
+    do not hash them again (three threefry hashes per plant step at 400 Hz: the instant's ``sense_key``, the MRU's
+    two fold-ins); the same keys, so the same draws."""
+    key = sense_key(noise_key)
+    zero = jnp.zeros_like(key[0])
+    return key, rng.threefry2x32(key[0], key[1], zero, zero + np.uint32(MRU_STREAM))
+
+
 def draw(key: Array, i: Array, dtype, due: tuple[Array, Array, Array] | None = None) -> tuple[Array, Array]:
     """The sensors' draws of control instant ``i``: ``N_NORMALS`` standard normals and one uniform on [0, 1), bit
     for bit ``jax.random.normal(fold_in(key, i), (N_NORMALS,))`` and ``jax.random.uniform(fold_in(fold_in(key, i),
@@ -495,10 +505,12 @@ def initial(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Arr
     return attitude_initial(settings, params, y, noise_key, est) if settings.attitude == "estimated" else est
 
 
-def _sensed(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array], i: Array) -> tuple:
+def _sensed(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array], i: Array,
+            keys: Any = None) -> tuple:
     """The sensors at plant step ``i`` (a control instant), shared by both ``update`` paths: ``(est, T, instant,
     truth, now, imu, fix, aux)``: the estimator state, the control period (s), the control instant, ``_truth``,
-    the () bools (gnss, marker, height) read at the instant, and ``sense``'s IMU row, measurement row and aux."""
+    the () bools (gnss, marker, height) read at the instant, and ``sense``'s IMU row, measurement row and aux.
+    ``keys``: ``stream_keys(noise_key)`` when the caller has them (None: computed here)."""
     est: EstimatorState = y.estimator
     dtype = est.x.dtype
     T = jnp.asarray(settings.control_period_steps * settings.dt, dtype)
@@ -506,20 +518,22 @@ def _sensed(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Arr
     truth = _truth(settings, y)
     gnss_p, height_p, marker_p = settings.sensing_periods
     now = tuple(jnp.asarray(False) if period == 0 else instant % period == 0 for period in (gnss_p, marker_p, height_p))
-    normals, uniform = draw(sense_key(noise_key), instant, dtype, now)
+    normals, uniform = draw(sense_key(noise_key) if keys is None else keys[0], instant, dtype, now)
     imu, fix, aux = sense(settings, params, truth, est.aux, normals, uniform, instant == 0, instant)
     return est, T, instant, truth, now, imu, fix, aux
 
 
-def update(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array], i: Array) -> Any:
+def update(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array], i: Array,
+           keys: Any = None) -> Any:
     """``y`` with its estimator advanced to control instant ``i`` (plant step index; ``i == 0`` the first):
     the sensors read (``sense``), the IMU input and measurements enter their buffers, the horizon filter fuses
     the oldest (``fuse``), the output predictor gives the current estimate (``predict_output``). A covariance with
     a non-positive diagonal entry, or a non-finite estimate, turns the estimate into NaN: the divergence check
-    (``events``) then marks the sample ``diverged`` (the summary's ``diverged_reason`` names the estimator)."""
+    (``events``) then marks the sample ``diverged`` (the summary's ``diverged_reason`` names the estimator).
+    ``keys``: the sample's ``stream_keys`` (``SampleContext.sensor_keys``; None: hashed from ``noise_key`` here)."""
     if settings.attitude == "estimated":
-        return _update_estimated_attitude(settings, params, y, noise_key, i)
-    est, T, instant, truth, _, imu, fix, aux = _sensed(settings, params, y, noise_key, i)
+        return _update_estimated_attitude(settings, params, y, noise_key, i, keys)
+    est, T, instant, truth, _, imu, fix, aux = _sensed(settings, params, y, noise_key, i, keys)
     gnss, height, marker = settings.sensing_periods
     stamp = instant - settings.sensing_horizon  # the horizon's stamp, fused now (the same for every sample)
     due = tuple(jnp.asarray(False) if period == 0 else (stamp >= 0) & (stamp % period == 0)
@@ -581,26 +595,32 @@ def mru_sigma(params: SensingParams, dtype) -> Array:
                       params.mru_rate]).astype(dtype)
 
 
-def mru_draw(noise_key: tuple[Array, Array], i: Array, dtype) -> Array:
+def mru_draw(noise_key: tuple[Array, Array], i: Array, dtype, stream: tuple[Array, Array] | None = None) -> Array:
     """(6,) standard normals of the MRU's reading at plant step ``i`` (the reading of the state at ``i dt``):
     ``jax.random.normal(fold_in(fold_in(sense_key(noise_key), MRU_STREAM), i), (6,))``, written out with
     ``rng.threefry2x32`` / ``rng.normals_of`` (structure-of-arrays: ``jax.random`` under ``vmap`` is the slow
     path; the step's key computed ``once``, not again in every normal), so independent of the batch, the chunk
-    and the filter's draws."""
-    w1, w2 = (jnp.asarray(w).astype(jnp.uint32) for w in noise_key)
-    zero = jnp.zeros_like(w1)
-    k1, k2 = rng.threefry2x32(w1, w2, zero, zero + np.uint32(SENSE_STREAM))  # fold_in: sense_key
-    k1, k2 = rng.threefry2x32(k1, k2, zero, zero + np.uint32(MRU_STREAM))  # fold_in: the MRU's stream
+    and the filter's draws. ``stream``: the MRU stream's key words (``stream_keys(noise_key)[1]``) when the caller
+    has them (None: hashed here)."""
+    if stream is None:
+        w1, w2 = (jnp.asarray(w).astype(jnp.uint32) for w in noise_key)
+        zero = jnp.zeros_like(w1)
+        k1, k2 = rng.threefry2x32(w1, w2, zero, zero + np.uint32(SENSE_STREAM))  # fold_in: sense_key
+        k1, k2 = rng.threefry2x32(k1, k2, zero, zero + np.uint32(MRU_STREAM))  # fold_in: the MRU's stream
+    else:
+        k1, k2 = stream
+        zero = jnp.zeros_like(k1)
     k1, k2 = once(rng.threefry2x32(k1, k2, zero, jnp.asarray(i).astype(jnp.uint32)))  # fold_in: the step
     return once(rng.normals_of((k1, k2), 6).astype(dtype))  # = rng.step_normals's six, bit for bit
 
 
-def mru_reading(settings: Settings, params: Any, vessel: Any, noise_key: tuple[Array, Array], i: Array) -> Array:
+def mru_reading(settings: Settings, params: Any, vessel: Any, noise_key: tuple[Array, Array], i: Array,
+                stream: tuple[Array, Array] | None = None) -> Array:
     """(6,) what the MRU reads at plant step ``i`` from the vessel state ``vessel`` at ``t = i dt``: the true deck
     motion (``prediction.true_deck_motion`` at the helideck ``settings.deck``) plus ``mru_sigma`` times
     ``mru_draw``."""
     truth = true_deck_motion(vessel, settings.deck)
-    return truth + mru_sigma(params.sensing, truth.dtype) * mru_draw(noise_key, i, truth.dtype)
+    return truth + mru_sigma(params.sensing, truth.dtype) * mru_draw(noise_key, i, truth.dtype, stream)
 
 
 def mru_link(settings: Settings, y: Any) -> Array:
@@ -610,11 +630,13 @@ def mru_link(settings: Settings, y: Any) -> Array:
     return jnp.broadcast_to(reading0, (settings.mru_delay + 1, reading0.shape[0]))
 
 
-def mru_step(settings: Settings, params: Any, y_next: Any, noise_key: tuple[Array, Array], i: Array) -> Any:
+def mru_step(settings: Settings, params: Any, y_next: Any, noise_key: tuple[Array, Array], i: Array,
+             keys: Any = None) -> Any:
     """``y_next`` (the state at the end of plant step ``i``, ``t = (i + 1) dt``) with the MRU's reading of its
-    vessel entering the link, the oldest leaving: ``mru(y_next)`` is then the reading of ``t - D_mru dt``."""
+    vessel entering the link, the oldest leaving: ``mru(y_next)`` is then the reading of ``t - D_mru dt``.
+    ``keys``: the sample's ``stream_keys`` (None: hashed from ``noise_key``)."""
     est = y_next.estimator
-    reading = mru_reading(settings, params, y_next.vessel, noise_key, i + 1)
+    reading = mru_reading(settings, params, y_next.vessel, noise_key, i + 1, None if keys is None else keys[1])
     link = jnp.concatenate([est.mru[1:], reading[None]], axis=0)
     return y_next._replace(estimator=est._replace(mru=link))
 
@@ -734,7 +756,7 @@ def attitude_initial(settings: Settings, params: Any, y: Any, noise_key: tuple[A
 
 
 def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_key: tuple[Array, Array],
-                               i: Array) -> Any:
+                               i: Array, keys: Any = None) -> Any:
     """``update`` under ``sensing.attitude = "estimated"``: the sensors read as in ``update`` (the same draws);
     the attitude estimator steps (``sensors.attitude.step``: the previous instant's gyro reading over the period,
     the accelerometer's gravity direction, the GNSS heading at the GNSS stamps, no delay), then the relative-state
@@ -751,7 +773,7 @@ def _update_estimated_attitude(settings: Settings, params: Any, y: Any, noise_ke
     with ``v`` the relative-state filter's output velocity, ``tau_c = COMPENSATION_TIME_CONSTANT``; instant ``k``
     fuses ``R_hat^T rbar_{k-1}`` as (A3)'s ``f``. With a right attitude ``rbar = g e3`` (the filter's increments are
     (E1)'s); a tilt error shows as the GNSS corrections of ``v`` (the tilt's coupling with the velocity aiding)."""
-    est, T, instant, truth, now, imu, fix, aux = _sensed(settings, params, y, noise_key, i)
+    est, T, instant, truth, now, imu, fix, aux = _sensed(settings, params, y, noise_key, i, keys)
     dtype = est.x.dtype
     first = instant == 0
     # the attitude estimator at the current instant

@@ -64,6 +64,8 @@ def sample_start(params: Params, settings: Settings, seed: Array, index: Array) 
         wave_ctx = seas.phasor(comp.phase)
     ctx = SampleContext(quad._replace(inertia=vec3(quad.inertia), drag=vec3(quad.drag),
                                       rot_drag=vec3(quad.rot_drag)), rng.split_key(noise_key), wave_ctx)
+    if settings.sensing != "perfect":
+        ctx = ctx._replace(sensor_keys=estimation.stream_keys(ctx.noise_key))
     params = ctx.params(params)
     wave_phase = draw_wave_phase(wave_key, dtype)
     y0 = initial_state(params, settings, wave_phase, comp)
@@ -209,7 +211,7 @@ def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry
 
     def instant(y):
         if settings.sensing != "perfect":  # the sensors and the filter, then the laws on their estimate
-            y = estimation.update(settings, params, y, ctx.noise_key, i)
+            y = estimation.update(settings, params, y, ctx.noise_key, i, ctx.sensor_keys)
         return control_instant(settings, law, params, y, t, wave, carry.phase)
 
     y = jax.lax.cond(i % period == 0, instant, lambda y: y, y)
@@ -238,7 +240,7 @@ def _discrete_step(params: Params, settings: Settings, ctx: SampleContext, carry
     y_next = y_next._replace(approach=y.approach, descent=y.descent, rotors=rotors, held=y.held, delay=delay,
                              predictor=y.predictor, estimator=y.estimator)
     if settings.sensing != "perfect":  # the ship's MRU reads the deck at the step's end, into its link
-        y_next = estimation.mru_step(settings, params, y_next, ctx.noise_key, i)
+        y_next = estimation.mru_step(settings, params, y_next, ctx.noise_key, i, ctx.sensor_keys)
     return (y_next, diag, sub) if substeps else (y_next, diag)
 
 

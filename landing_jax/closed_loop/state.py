@@ -393,6 +393,9 @@ class SampleContext(NamedTuple):
     quad: QuadParams  # the dispersed true plant, ``Vec3`` form
     noise_key: tuple[Array, Array]  # the two uint32 words of the noise key (``rng.split_key``)
     waves: Array | None = None  # the spectral sea: the sample's phasors [cos eps, sin eps] (2K,)
+    # under a [sensing] preset other than "perfect": the sensors' keys of the sample (``estimation.stream_keys``),
+    # hashed once here instead of at every step
+    sensor_keys: Any = None
 
     def params(self, params: Params) -> Params:
         """The sample's parameters: ``params`` with its dispersed plant."""
