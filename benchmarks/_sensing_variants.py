@@ -37,10 +37,22 @@ def _variants():
 
     block = [(rng, "uniform_of", _block_uniform_of), (rng, "normals_of", _block_normals_of)]
     per_step = [(estimation, "stream_keys", lambda noise_key: None)]  # the loop hashes the sensors' keys per step
-    return {"current": [], "block_draws": block, "per_step_keys": per_step, "main": block + per_step}
+    from landing_jax.montecarlo import engine
+
+    unchunked = engine.device_chunk
+
+    def chunked(settings):  # the float32 filter programs' shards in chunks too (the continuous loop's rule)
+        if settings.dtype == "float32" and settings.sensing != "perfect" and not settings.contact:
+            return engine.FLOAT32_DEVICE_CHUNK
+        return unchunked(settings)
+
+    return {"current": [], "block_draws": block, "per_step_keys": per_step, "main": block + per_step,
+            "chunked": [(engine, "device_chunk", chunked)]}
 
 
-NAMES = ("current", "block_draws", "per_step_keys", "main")  # "main": both, the code before this stop (af27524)
+# "main": block_draws and per_step_keys, the code before this stop (af27524); "chunked": the engine's
+# shards of a float32 filter program (no contact) in chunks of FLOAT32_DEVICE_CHUNK (sensing_pair.py only)
+NAMES = ("current", "block_draws", "per_step_keys", "main", "chunked")
 
 
 @contextlib.contextmanager

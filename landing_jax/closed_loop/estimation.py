@@ -31,8 +31,9 @@ inputs (``EstimatorState.window``, (E3)) instead of looping over the ``D`` of th
 covariance; the horizon filter's prediction is (E1) written blockwise (no 9 x 9 products); a sensor's update rows
 run inside a ``lax.cond`` on its stamp (``fuse``'s ``due``, the same for every sample: a real branch under
 ``vmap``), so the update's arithmetic is skipped between stamps; the sensors' keys and normals are computed once
-(``once``: XLA would duplicate their hashes into every fusion that reads them); the divergence check leaves the
-buffers out (``unchecked_buffers``); the output predictor's tables are read at the loop's count.
+(``once``: XLA would duplicate their hashes into every fusion that reads them), and the sample's constant keys
+once per flight (``stream_keys``, not at every step); the divergence check leaves the buffers out
+(``unchecked_buffers``); the output predictor's tables are read at the loop's count.
 """
 
 from __future__ import annotations
