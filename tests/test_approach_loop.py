@@ -1,0 +1,56 @@
+"""The mission's approach loop (``rollout.APPROACH_LOOP``): RPC-only steps while no active sample descends, then
+the general block loop from the step after the first descent. It must change nothing: the outcome of every sample
+equal, bit for bit, to that of the general loop alone, for the time trigger (every sample descends at one step)
+and the dwell trigger (each at its own step: mixed phases after the approach loop), on the envelope's sea."""
+
+import importlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from landing_jax import config as cfg
+from landing_jax.closed_loop import LANDED, build
+
+rollout_mod = importlib.import_module("landing_jax.closed_loop.rollout")  # the package exports a function of that name
+CONFIG = "configs/envelope/spectral_mission.toml"
+BASE = ["vessel.sea_state=4", "wind.steady=1.0", "vessel.wave_heading_deg=60.0"]
+TRIGGERS = {"time": ['mission.descent_trigger="time"', "mission.descent_trigger_time_s=3.0"],
+            "dwell": ['mission.descent_trigger="dwell"']}
+
+
+def outcome(params, settings, loop: bool):
+    """``rollout_batch`` of samples 0..7 traced with the approach loop on or off (NumPy leaves)."""
+    before = rollout_mod.APPROACH_LOOP
+    rollout_mod.APPROACH_LOOP = loop
+    try:
+        fn = jax.jit(lambda p, idx: rollout_mod.rollout_batch(p, settings, jnp.uint32(5), idx))
+        return jax.device_get(fn(params, jnp.arange(8, dtype=jnp.int32)))
+    finally:
+        rollout_mod.APPROACH_LOOP = before
+
+
+@pytest.fixture(scope="module")
+def programs():
+    """The two programs (loop on, off) of the envelope's mission, shared by the triggers (an array parameter)."""
+    _, settings = build(cfg.load_config(CONFIG, [*BASE, *TRIGGERS["time"]]))
+    assert rollout_mod.approach_loop(settings)
+    return settings
+
+
+@pytest.mark.parametrize("trigger", list(TRIGGERS))
+def test_approach_loop_changes_no_outcome_bitwise(programs, trigger):
+    params, settings = build(cfg.load_config(CONFIG, [*BASE, *TRIGGERS[trigger]]))
+    assert settings == programs
+    on, off = outcome(params, settings, True), outcome(params, settings, False)
+    for (path, a), b in zip(jax.tree_util.tree_flatten_with_path(on)[0], jax.tree_util.tree_leaves(off)):
+        a, b = np.atleast_1d(np.asarray(a)), np.atleast_1d(np.asarray(b))
+        assert a.dtype == b.dtype and a.shape == b.shape, jax.tree_util.keystr(path)
+        assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), jax.tree_util.keystr(path)
+    status, descent = np.asarray(on.status), np.asarray(on.descent_time)
+    assert np.all(status == LANDED)  # every sample approached, descended and landed
+    if trigger == "time":  # one step for all: the approach loop ends there
+        assert np.all(descent == descent[0])
+    else:  # each its own step: the block loop goes on with phases mixed
+        assert len(np.unique(descent)) > 1
