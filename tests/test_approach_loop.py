@@ -20,15 +20,19 @@ TRIGGERS = {"time": ['mission.descent_trigger="time"', "mission.descent_trigger_
             "dwell": ['mission.descent_trigger="dwell"']}
 
 
-def outcome(params, settings, loop: bool):
-    """``rollout_batch`` of samples 0..7 traced with the approach loop on or off (NumPy leaves)."""
-    before = rollout_mod.APPROACH_LOOP
-    rollout_mod.APPROACH_LOOP = loop
-    try:
-        fn = jax.jit(lambda p, idx: rollout_mod.rollout_batch(p, settings, jnp.uint32(5), idx))
-        return jax.device_get(fn(params, jnp.arange(8, dtype=jnp.int32)))
-    finally:
-        rollout_mod.APPROACH_LOOP = before
+def program(settings, loop: bool):
+    """``f(params) -> Outcome`` (NumPy leaves): ``rollout_batch`` of samples 0..7, traced (at its first call) with
+    the approach loop on or off."""
+    fn = jax.jit(lambda p, idx: rollout_mod.rollout_batch(p, settings, jnp.uint32(5), idx))
+
+    def run(params):
+        before = rollout_mod.APPROACH_LOOP
+        rollout_mod.APPROACH_LOOP = loop
+        try:
+            return jax.device_get(fn(params, jnp.arange(8, dtype=jnp.int32)))
+        finally:
+            rollout_mod.APPROACH_LOOP = before
+    return run
 
 
 @pytest.fixture(scope="module")
@@ -36,14 +40,15 @@ def programs():
     """The two programs (loop on, off) of the envelope's mission, shared by the triggers (an array parameter)."""
     _, settings = build(cfg.load_config(CONFIG, [*BASE, *TRIGGERS["time"]]))
     assert rollout_mod.approach_loop(settings)
-    return settings
+    return settings, program(settings, True), program(settings, False)
 
 
 @pytest.mark.parametrize("trigger", list(TRIGGERS))
 def test_approach_loop_changes_no_outcome_bitwise(programs, trigger):
     params, settings = build(cfg.load_config(CONFIG, [*BASE, *TRIGGERS[trigger]]))
-    assert settings == programs
-    on, off = outcome(params, settings, True), outcome(params, settings, False)
+    reference, loop_on, loop_off = programs
+    assert settings == reference
+    on, off = loop_on(params), loop_off(params)
     for (path, a), b in zip(jax.tree_util.tree_flatten_with_path(on)[0], jax.tree_util.tree_leaves(off)):
         a, b = np.atleast_1d(np.asarray(a)), np.atleast_1d(np.asarray(b))
         assert a.dtype == b.dtype and a.shape == b.shape, jax.tree_util.keystr(path)
