@@ -17,7 +17,7 @@ rollout_mod = importlib.import_module("landing_jax.closed_loop.rollout")  # the 
 CONFIG = "configs/envelope/spectral_mission.toml"
 BASE = ["vessel.sea_state=4", "wind.steady=1.0", "vessel.wave_heading_deg=60.0"]
 TRIGGERS = {"time": ['mission.descent_trigger="time"', "mission.descent_trigger_time_s=3.0"],
-            "dwell": ['mission.descent_trigger="dwell"']}
+            "dwell": ['mission.descent_trigger="dwell"', "mission.dwell_tolerance_m=2.0", "mission.dwell_time_s=0.3"]}
 
 
 def program(settings, loop: bool):

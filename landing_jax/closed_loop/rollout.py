@@ -381,6 +381,10 @@ def rollout_batch(params: Params, settings: Settings, seed: Array, indices: Arra
     its result does not depend on them, bit for bit (tests); it agrees with ``rollout``'s (both laws
     evaluated, selected per sample, another program) to float32 rounding.
 
+    A mission program (``approach_loop``) first runs the approach loop: RPC-only steps, one at a time, while every
+    active sample is in phase 0 (the same arithmetic as the RPC's branch of the general step, bit for bit), then
+    the general block loop from the step after the first descent.
+
     Under touchdown contact with ``Settings.contact_substeps`` > 1 the substepped step (``contact.substepped``) is
     likewise computed only in the steps where some active sample needs it (``contact.needs_substeps``), and each
     sample keeps the step it chose, so the coarse step's saving holds under ``vmap``.
