@@ -1,4 +1,4 @@
-"""Paired timing of the mission's approach loop (``closed_loop.rollout.APPROACH_LOOP``) on the envelope's slice.
+"""Paired timing of the mission's approach loop (``Settings.approach_loop``) on the envelope's slice.
 
 ``python benchmarks/envelope_ab.py``: the 14 cells of docs/performance.md's goal-5 slice (sea state 4, steady wind
 0 and 1, headings 0-180 step 30, the time trigger, 1000 missions per cell) in one process: the program without the
@@ -9,7 +9,7 @@ ratio, then the totals, the missions per second and the load.
 
 from __future__ import annotations
 
-import importlib
+import dataclasses
 import os
 import sys
 import time
@@ -27,7 +27,6 @@ import numpy as np  # noqa: E402
 from landing_jax.montecarlo import engine  # noqa: E402
 from landing_jax.montecarlo import envelope as env  # noqa: E402
 
-rollout_mod = importlib.import_module("landing_jax.closed_loop.rollout")  # the package exports a function so named
 AXES = ("vessel.sea_state=4", "wind.steady=0,1", "vessel.wave_heading_deg=0:180:30")
 CONFIG = "configs/envelope/spectral_mission.toml"
 
@@ -42,11 +41,8 @@ def main() -> None:
     batch = engine.padded_size(study.chunk_size)
     fns = {}
     for loop in (False, True):
-        rollout_mod.APPROACH_LOOP = loop
-        engine.compiled_batch.cache_clear()
-        engine._EXECUTABLES.clear()
         t0 = time.perf_counter()
-        fns[loop], _ = engine.executable(params0, settings, batch)
+        fns[loop], _ = engine.executable(params0, dataclasses.replace(settings, approach_loop=loop), batch)
         print(f"compile approach loop {loop}: {time.perf_counter() - t0:.1f} s, load {os.getloadavg()[0]:.1f}",
               flush=True)
     idx = jax.device_put(engine.padded(np.arange(study.samples, dtype=np.int32), batch),

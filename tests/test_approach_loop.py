@@ -1,8 +1,10 @@
-"""The mission's approach loop (``rollout.APPROACH_LOOP``): RPC-only steps while no active sample descends, then
-the general block loop from the step after the first descent. It must change nothing: the outcome of every sample
-equal, bit for bit, to that of the general loop alone, for the time trigger (every sample descends at one step)
-and the dwell trigger (each at its own step: mixed phases after the approach loop), on the envelope's sea."""
+"""The mission's approach loop (``Settings.approach_loop``, which ``engine.group_models`` turns on for programs of
+many missions): RPC-only steps while no active sample descends, then the general block loop from the step after the
+first descent. It must change nothing: the outcome of every sample equal, bit for bit, to that of the general loop
+alone, for the time trigger (every sample descends at one step) and the dwell trigger (each at its own step: mixed
+phases after the approach loop), on the envelope's sea."""
 
+import dataclasses
 import importlib
 
 import jax
@@ -21,25 +23,19 @@ TRIGGERS = {"time": ['mission.descent_trigger="time"', "mission.descent_trigger_
 
 
 def program(settings, loop: bool):
-    """``f(params) -> Outcome`` (NumPy leaves): ``rollout_batch`` of samples 0..7, traced (at its first call) with
-    the approach loop on or off."""
+    """``f(params) -> Outcome`` (NumPy leaves): ``rollout_batch`` of samples 0..7 with the approach loop on or off
+    (``Settings.approach_loop``)."""
+    settings = dataclasses.replace(settings, approach_loop=loop)
+    assert rollout_mod.approach_loop(settings) is loop
     fn = jax.jit(lambda p, idx: rollout_mod.rollout_batch(p, settings, jnp.uint32(5), idx))
-
-    def run(params):
-        before = rollout_mod.APPROACH_LOOP
-        rollout_mod.APPROACH_LOOP = loop
-        try:
-            return jax.device_get(fn(params, jnp.arange(8, dtype=jnp.int32)))
-        finally:
-            rollout_mod.APPROACH_LOOP = before
-    return run
+    return lambda params: jax.device_get(fn(params, jnp.arange(8, dtype=jnp.int32)))
 
 
 @pytest.fixture(scope="module")
 def programs():
     """The two programs (loop on, off) of the envelope's mission, shared by the triggers (an array parameter)."""
     _, settings = build(cfg.load_config(CONFIG, [*BASE, *TRIGGERS["time"]]))
-    assert rollout_mod.approach_loop(settings)
+    assert not rollout_mod.approach_loop(settings)  # off unless asked for (the driver, for many missions)
     return settings, program(settings, True), program(settings, False)
 
 
@@ -59,3 +55,20 @@ def test_approach_loop_changes_no_outcome_bitwise(programs, trigger):
         assert np.all(descent == descent[0])
     else:  # each its own step: the block loop goes on with phases mixed
         assert len(np.unique(descent)) > 1
+
+
+def test_the_driver_takes_the_approach_loop_for_many_missions_only():
+    """``engine.group_models``: a mission program's missions (its scenarios' samples, summed) at or above
+    ``APPROACH_LOOP_MISSIONS`` take the approach loop; fewer (the default sweep's 1000 a scenario) do not."""
+    from landing_jax.montecarlo import engine
+    from landing_jax.montecarlo import envelope as env
+
+    study = env.build_study(CONFIG, [*BASE[1:], *TRIGGERS["time"]], [env.parse_axis("vessel.sea_state=3,4")],
+                            None, None)
+    assert len(study.scenarios) == 2
+    for samples, expected in ((1000, False), (engine.APPROACH_LOOP_MISSIONS // 2 - 1, False),
+                              (engine.APPROACH_LOOP_MISSIONS // 2, True)):
+        models = engine.group_models(study.scenarios, samples)
+        assert [rollout_mod.approach_loop(s) for _, s in models.values()] == [expected] * 2, samples
+    _, fig8 = build(cfg.load_config(None, []))  # the default config (the paper's first run, one scenario)
+    assert not rollout_mod.approach_loop(fig8)

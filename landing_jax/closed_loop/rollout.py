@@ -511,10 +511,10 @@ def rollout_batch(params: Params, settings: Settings, seed: Array, indices: Arra
         _, carry = jax.lax.while_loop(running, body, (jnp.asarray(0, jnp.int32), carry0))
         return jax.vmap(outcome_of)(carry)
 
-    # The approach loop (APPROACH_LOOP): while every active sample is in phase 0 (the RPC approach), the step is
-    # the RPC's alone, with no lax.cond per law, no state passed through the idle law's branch and no per-leaf
-    # select by phase (about 240 of the ~1265 kernels of a mission step). It stops at the first step after which
-    # some active sample descends (or none is active); the block loop above then goes on from that step. The
+    # The approach loop (``Settings.approach_loop``): while every active sample is in phase 0 (the RPC approach),
+    # the step is the RPC's alone, with no lax.cond per law, no state passed through the idle law's branch and no
+    # per-leaf select by phase (about 240 of the ~1265 kernels of a mission step). It stops at the first step after
+    # which some active sample descends (or none is active); the block loop above then goes on from that step. The
     # step's values go through an optimization barrier, as out of the RPC's branch in ``advance``, so that its
     # fusions (and float32 rounding) are those of the general step: the same outcome, bit for bit (tests).
     horizon = n_blocks * block
@@ -546,16 +546,13 @@ def rollout_batch(params: Params, settings: Settings, seed: Array, indices: Arra
     return jax.vmap(outcome_of)(carry)
 
 
-# Whether ``rollout_batch`` runs the mission's approach as its own loop (RPC-only steps while no active sample
-# descends; ``approach_loop``). Read when a program is traced. Off: every step is the general one.
-APPROACH_LOOP = True
-
-
 def approach_loop(settings: Settings) -> bool:
-    """Whether ``rollout_batch`` of ``settings`` takes the approach loop: a continuous mission program (both laws,
-    phase chosen per sample) without touchdown contact (whose steps choose their gear and substeps) or the
-    discrete loop (which integrates the batch under both laws at once)."""
-    return APPROACH_LOOP and settings.mode == "mission" and not settings.discrete and not settings.contact
+    """Whether ``rollout_batch`` of ``settings`` takes the approach loop: asked for (``Settings.approach_loop``, which
+    the sweep driver sets for programs of many missions) and a continuous mission program (both laws, phase chosen
+    per sample) without touchdown contact (whose steps choose their gear and substeps) or the discrete loop (which
+    integrates the batch under both laws at once)."""
+    return settings.approach_loop and settings.mode == "mission" and not settings.discrete and not settings.contact
+
 
 def _fine_step(params: Params, settings: Settings, ctx: SampleContext, carry: StepCarry, i: Array):
     """``integrate_step`` substepped under the run's law (``settings.mode``: "mission" evaluates both controllers,

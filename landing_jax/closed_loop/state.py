@@ -111,6 +111,10 @@ class Settings:
     # ``sensing.attitude`` (sensors/attitude.py): "true" (the laws and the filter read the true attitude, a perfect
     # AHRS) or "estimated" (the attitude estimator's, ``EstimatorState.attitude``); "estimated" needs sensing "filter"
     attitude: str = "true"
+    # A mission program's approach as its own loop (``rollout.approach_loop``: RPC-only steps while no active sample
+    # descends): the same outcome bit for bit, ~0.9x the run time, ~1.1-1.25x the compile time (issue 29 goal 5), so
+    # the sweep driver turns it on only for a program that runs many missions (``driver.APPROACH_LOOP_MISSIONS``).
+    approach_loop: bool = False
 
     @property
     def discrete(self) -> bool:

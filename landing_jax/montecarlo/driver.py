@@ -601,7 +601,7 @@ def _run_chunks(study: Study, out: Path, todo: list[dict[str, Any]], done_sample
     if executor is not None:
         return _run_remote(study, out, todo, done_samples, progress, executor)
     t_models = time.perf_counter()
-    models = engine.group_models(study.scenarios)
+    models = engine.group_models(study.scenarios, study.samples)
     batch = engine.padded_size(min(study.chunk_size, study.samples))  # one shape for every chunk
     compiled: dict[Any, Any] = {}
     timing = {"compile_s": 0.0, "run_s": 0.0, "columns_s": 0.0, "write_s": 0.0,

@@ -114,12 +114,27 @@ def group_settings(scenarios: tuple[Scenario, ...]) -> dict[str, Settings]:
     return out
 
 
-def group_models(scenarios: tuple[Scenario, ...]) -> dict[str, tuple[Params, Settings]]:
-    """Engine models of all scenarios, one shared settings (mode, horizon) per group."""
+# A mission program that runs at least this many missions (its scenarios' samples) takes the approach loop
+# (``Settings.approach_loop``, ``rollout.approach_loop``): bit for bit the same outcome, ~0.9x the run time for
+# ~1.1-1.25x the compile time (docs/performance.md, goal 5; AMD EPYC, loaded), so it pays from roughly 50 000
+# missions on; the default sweep (8 scenarios x 1000) stays on the general loop, the spectral envelope (315 cells
+# x 1000) takes it.
+APPROACH_LOOP_MISSIONS = 100_000
+
+
+def group_models(scenarios: tuple[Scenario, ...], samples: int = 0) -> dict[str, tuple[Params, Settings]]:
+    """Engine models of all scenarios, one shared settings (mode, horizon) per group; ``samples`` (per scenario)
+    chooses the approach loop for a mission program of at least ``APPROACH_LOOP_MISSIONS`` missions."""
     models = {}
     for name, settings in group_settings(scenarios).items():
         scenario = next(s for s in scenarios if s.name == name)
         models[name] = scenario_model(scenario, settings.n_steps, settings.mode)
+    missions: dict[Settings, int] = {}
+    for _, settings in models.values():
+        missions[settings] = missions.get(settings, 0) + samples
+    for name, (params, settings) in models.items():
+        if settings.mode == "mission" and missions[settings] >= APPROACH_LOOP_MISSIONS:
+            models[name] = (params, dataclasses.replace(settings, approach_loop=True))
     return models
 
 

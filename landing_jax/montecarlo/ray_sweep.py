@@ -46,7 +46,7 @@ def _worker_models(study: Study, key: str):
         from landing_jax.montecarlo import engine
 
         _WORKER.clear()
-        _WORKER[key] = (engine.group_models(study.scenarios), set())
+        _WORKER[key] = (engine.group_models(study.scenarios, study.samples), set())
     return _WORKER[key]
 
 
