@@ -126,16 +126,23 @@ def test_the_gear_skipped_where_clear_changes_nothing_bitwise(lever_pair):
 @pytest.mark.parametrize("lever_pair", ["float32, the realistic record's loop"], indirect=True)
 def test_a_samples_result_does_not_depend_on_its_batch_mates(lever_pair):
     """Under the lever's batch-level branches (the gear for all where one sample may touch, then each keeps its own
-    choice) a sample's outcome in a batch of copies of itself (never mixed: every step takes its own branch) equals
-    its outcome in the batch of 8 whose mates descend and land at other times, bit for bit (the realistic record's
-    loop, float32; the same batch size, so the same vectorised code, as ``engine.padded_size`` keeps it)."""
+    choice) a sample's outcome in the batch of 8 whose mates descend and land at other times equals its outcome in a
+    batch of 3 (the first and last to touch and one other) and in an odd batch of 37 (four AVX2 vectors of 8 and a
+    tail; the 8 first, in reverse order), bit for bit (the realistic record's loop: the Iris, the discrete loop with
+    its latency, contact; float32). Batches of any size from 2 up: the rotor wrench is summed elementwise
+    (``airframe.mixer.wrench_rows``); as a batched matmul it moved a sample by 1 ulp between batches of 7 and 1000,
+    and the contact amplified it (issue 29). A batch of ONE is another program (XLA drops the batch dimension) and
+    can still differ by 1 ulp in a rotor command (docs/performance.md); the engine's shards are never of one."""
     _, params, _, mates, _, run = lever_pair
     # the mates land at different times: steps with some samples in contact and others hovering clear of the deck
     assert np.ptp(mates.contact.first_time) > 0.2 and np.all(mates.status == 1)
-    for k in (int(np.argmin(mates.contact.first_time)), int(np.argmax(mates.contact.first_time))):
-        alone = run(params, np.full(8, k))
-        assert_bitwise(jax.tree_util.tree_map(lambda x: x[0], alone),
-                       jax.tree_util.tree_map(lambda x, k=k: x[k], mates))
+    first, last = int(np.argmin(mates.contact.first_time)), int(np.argmax(mates.contact.first_time))
+    other = next(k for k in range(8) if k not in (first, last))
+    three = run(params, np.array([first, last, other]))
+    assert_bitwise(three, jax.tree_util.tree_map(lambda x: x[np.array([first, last, other])], mates))
+    order = np.concatenate([np.arange(8)[::-1], np.arange(8, 37)])  # the mates reversed, then 29 others
+    odd = run(params, order)
+    assert_bitwise(jax.tree_util.tree_map(lambda x: x[:8][::-1], odd), mates)
 
 
 def test_rollout_with_the_lever_equals_rollout_without():
