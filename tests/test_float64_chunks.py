@@ -1,5 +1,5 @@
 """Float64 and float32 shards run as consecutive chunks (``engine.FLOAT64_DEVICE_CHUNK``, issue 16;
-``engine.FLOAT32_DEVICE_CHUNK``, issue 29): same landings."""
+``engine.FLOAT32_DEVICE_CHUNK``, issue 29; the realistic record's discrete/contact loop too): same landings."""
 
 import jax
 import numpy as np
