@@ -155,7 +155,6 @@ SLOW_TESTS = {
     "test_ray_sweep_with_a_killed_worker_equals_the_local_sweep", "test_ray_envelope_equals_the_local_envelope",
     "test_float64_chunked_shard_equals_the_whole_shard_bit_for_bit",
     "test_float32_chunked_shard_equals_the_whole_shard_bit_for_bit",  # two float32 mission programs (issue 29)
-    "test_realistic_chunked_shard_equals_the_whole_shard_bit_for_bit",  # two realistic programs (issue 29)
     # convergence and equivalence studies (each compiles 2-3 programs of its own; CI's second step runs them)
     "test_touchdown_time_converges_against_fine_step_reference",
     "test_study_sensitivities_equal_the_sensitivity_command",

@@ -1,5 +1,5 @@
 """Float64 and float32 shards run as consecutive chunks (``engine.FLOAT64_DEVICE_CHUNK``, issue 16;
-``engine.FLOAT32_DEVICE_CHUNK``, issue 29; the realistic record's discrete/contact loop too): same landings."""
+``engine.FLOAT32_DEVICE_CHUNK``, issue 29): same landings."""
 
 import jax
 import numpy as np
@@ -46,29 +46,3 @@ def test_float32_chunked_shard_equals_the_whole_shard_bit_for_bit(monkeypatch):
     assert (whole.status == LANDED).sum() >= 90
     for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(chunked)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-
-
-def test_realistic_chunked_shard_equals_the_whole_shard_bit_for_bit(monkeypatch):
-    """The realistic record's loop (the Iris, the discrete loop at 400 Hz with its 5 ms latency, the gear's contact;
-    float32; samples descending at different times and landing): three chunks of 32 samples per device against one
-    batch of 96, every outcome leaf bit for bit. Holds since the rotor wrench is summed elementwise
-    (``airframe.mixer.wrench_rows``): with a batched matmul a sample's result depended on its shard's size and the
-    chunks moved landings by up to 1.8 mm (issue 29). Two realistic compiles (~1-3 min loaded): slow set."""
-    from landing_jax import bench
-    from landing_jax import config as cfg
-    from landing_jax.closed_loop import build
-
-    params, settings = build(cfg.load_config(None, overrides=[
-        *bench.REALISTIC_OVERRIDES, 'simulation.dtype="float32"', 'simulation.mode="mission"',
-        "simulation.duration_s=2.5", 'mission.descent_trigger="dwell"', "mission.dwell_tolerance_m=0.3",
-        "mission.dwell_time_s=0.1", "mission.dwell_timeout_s=1.2", "controller.rpc.position_setpoint_m=[0.3, 0.0, 1.6]",
-        "initial.hover_height_m=1.6", "wind.sigma=8.0", "vessel.sea_state=6", "touchdown.hold_s=0.5"]))
-    assert settings.discrete and settings.contact and settings.dtype == "float32"
-    whole = _run(params, settings, 0, monkeypatch, "FLOAT32_DEVICE_CHUNK")
-    chunked = _run(params, settings, 32, monkeypatch, "FLOAT32_DEVICE_CHUNK")
-    engine._EXECUTABLES.clear()
-    engine.compiled_batch.cache_clear()
-    landed = whole.status == LANDED
-    assert landed.sum() >= 90 and np.ptp(whole.contact.first_time[landed]) > 0.2  # landings at different times
-    for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(chunked)):
-        assert np.array_equal(np.atleast_1d(np.asarray(a)).view(np.uint8), np.atleast_1d(np.asarray(b)).view(np.uint8))

@@ -46,9 +46,10 @@ FLOAT64_DEVICE_CHUNK = 256
 # The same for float32 shards: chunks of 512 samples per device. Measured back to back at batch 2048 on 2 devices
 # (1024 per device, the bench's record; issue 29, docs/performance.md): 1.26x best / 1.36x median (7 rounds, each
 # faster), 256 no better than 512. A shard of 512 or fewer (the default sweep's chunks of 1000 samples: 512 per
-# device) keeps its program unchanged. The discrete/contact programs (the Iris, the realistic record) too, since their
-# rotor wrench is summed elementwise (``airframe.mixer.wrench_rows``; a batched matmul had made a sample's result
-# depend on its shard's size by 1 ulp, which contact amplified to 1.8 mm).
+# device) keeps its program unchanged. Only for the continuous loop (not ``Settings.discrete`` or ``contact``): the
+# bench's realistic record (discrete controller, contact) chunked moved landings by up to 1.8 mm and ran 0.93x; with
+# the rotor wrench summed elementwise (``airframe.mixer.wrench_rows``) it is still not bit for bit and ran 0.93x
+# (median, 3 rounds, load 5.3-5.6; docs/performance.md "A sample's result and its shard's size").
 # Read when a program is traced.
 FLOAT32_DEVICE_CHUNK = 512
 
@@ -138,8 +139,8 @@ def compiled_batch(settings: Settings, devices: tuple = ()):
         n = indices.shape[0]
         if settings.dtype == "float64":
             chunk = FLOAT64_DEVICE_CHUNK
-        else:
-            chunk = FLOAT32_DEVICE_CHUNK
+        else:  # the continuous loop only: the discrete/contact program is not bit for bit in chunks (issue 29)
+            chunk = 0 if settings.discrete or settings.contact else FLOAT32_DEVICE_CHUNK
         if not chunk or n <= chunk or n % chunk:
             return rollout_batch(params, settings, seed, indices)
         # a large shard: its chunks one after another (lax.map), each a cache-sized batch; a
