@@ -66,13 +66,52 @@ def _tuple_helpers(n: int, jit, F) -> dict:
     return {name: jit(fn) for name, fn in ns.items() if callable(fn)}
 
 
+def vector_helpers(jit, zero):
+    """The 3-vector helpers of both kernels (v1's ``_build`` and v2's ``numba_kernel.build``), on tuples (registers,
+    no allocation), compiled with the kernel's own ``jit``: ``cross(a, b)``, ``norm3(a)`` (0 at the origin),
+    ``bl3``/``bl1`` (the saturated sliding surface's bounded term: ``b s / |s|`` outside ``|s| > kappa / b``, else
+    ``b^2 s / kappa``), ``clip(x, lo, hi)`` and ``mv(m, v)`` (a row-major 3 x 3 tuple times a 3-tuple)."""
+    @jit
+    def cross(a, b):
+        return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+    @jit
+    def norm3(a):
+        sq = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+        return np.sqrt(sq) if sq > zero else zero
+
+    @jit
+    def bl3(bound, s, kappa):
+        n = norm3(s)
+        if bound * n > kappa:
+            return (bound * s[0] / n, bound * s[1] / n, bound * s[2] / n)
+        b2 = bound * bound
+        return (b2 * s[0] / kappa, b2 * s[1] / kappa, b2 * s[2] / kappa)
+
+    @jit
+    def bl1(bound, s, kappa):
+        n = abs(s)
+        if bound * n > kappa:
+            return bound * s / n
+        return bound * bound * s / kappa
+
+    @jit
+    def clip(x, lo, hi):
+        return min(max(x, lo), hi)
+
+    @jit
+    def mv(m, v):
+        return (m[0] * v[0] + m[1] * v[1] + m[2] * v[2], m[3] * v[0] + m[4] * v[1] + m[5] * v[2],
+                m[6] * v[0] + m[7] * v[1] + m[8] * v[2])
+
+    return cross, norm3, bl3, bl1, clip, mv
+
+
 def build(dtype_name: str, mission: bool, drag_coupling: bool, step_normals, P_, FAST):  # noqa: C901, N803
     """The kernel ``run(Y, keys, SMP, P, phase0, n_steps, status, phase, timeout, out)`` (``numba_loop``'s v1
     signature: ``P`` the flat parameter array of the run's dtype, ``P_`` its index by name); ``step_normals`` the
     draw, ``FAST`` the fastmath flags (``numba_loop``'s)."""
     import numba as nb
-
-    from landing_jax.baselines import numba_loop  # its module imports this one lazily
 
     F = np.float32 if dtype_name == "float32" else np.float64
     jit = nb.njit(fastmath=FAST, error_model="numpy", forceinline=True)  # LLVM alwaysinline: one body per step
@@ -90,7 +129,7 @@ def build(dtype_name: str, mission: bool, drag_coupling: bool, step_normals, P_,
     load40, load24, load14 = h["load_40"], h["load_24"], h["load_14"]
     store40, store24, store14 = h["store_40"], h["store_24"], h["store_14"]
 
-    cross, norm3, bl3, bl1, clip, mv = numba_loop.vector_helpers(jit, ZERO)
+    cross, norm3, bl3, bl1, clip, mv = vector_helpers(jit, ZERO)
 
     @jit
     def add3(a, b):

@@ -136,47 +136,6 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 COMPILE_S: dict = {}
 
 
-def vector_helpers(jit, zero):
-    """The 3-vector helpers of both kernels (v1's ``_build`` and v2's ``numba_kernel.build``), on tuples (registers,
-    no allocation), compiled with the kernel's own ``jit``: ``cross(a, b)``, ``norm3(a)`` (0 at the origin),
-    ``bl3``/``bl1`` (the saturated sliding surface's bounded term: ``b s / |s|`` outside ``|s| > kappa / b``, else
-    ``b^2 s / kappa``), ``clip(x, lo, hi)`` and ``mv(m, v)`` (a row-major 3 x 3 tuple times a 3-tuple)."""
-    @jit
-    def cross(a, b):
-        return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-    @jit
-    def norm3(a):
-        sq = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
-        return np.sqrt(sq) if sq > zero else zero
-
-    @jit
-    def bl3(bound, s, kappa):
-        n = norm3(s)
-        if bound * n > kappa:
-            return (bound * s[0] / n, bound * s[1] / n, bound * s[2] / n)
-        b2 = bound * bound
-        return (b2 * s[0] / kappa, b2 * s[1] / kappa, b2 * s[2] / kappa)
-
-    @jit
-    def bl1(bound, s, kappa):
-        n = abs(s)
-        if bound * n > kappa:
-            return bound * s / n
-        return bound * bound * s / kappa
-
-    @jit
-    def clip(x, lo, hi):
-        return min(max(x, lo), hi)
-
-    @jit
-    def mv(m, v):
-        return (m[0] * v[0] + m[1] * v[1] + m[2] * v[2], m[3] * v[0] + m[4] * v[1] + m[5] * v[2],
-                m[6] * v[0] + m[7] * v[1] + m[8] * v[2])
-
-    return cross, norm3, bl3, bl1, clip, mv
-
-
 def _build(dtype_name: str, mission: bool, drag_coupling: bool, hardware_fma: bool = False):  # noqa: C901
     """v1's kernel and the noise port (one closed loop, written out). ``hardware_fma``: the draw's float32
     multiply-adds as one FMA instruction (LLVM ``contract``; what XLA's CPU code does) instead of v1's float64
@@ -320,6 +279,8 @@ def _build(dtype_name: str, mission: bool, drag_coupling: bool, hardware_fma: bo
                 normal_of_bits(b3[0] ^ b3[1]), normal_of_bits(b4[0] ^ b4[1]), normal_of_bits(b5[0] ^ b5[1]))
 
     # --- small vector helpers (tuples: registers, no allocation)
+    from landing_jax.baselines.numba_kernel import vector_helpers  # numba_kernel imports nothing of this module
+
     cross, norm3, bl3, bl1, clip, mv = vector_helpers(jit, ZERO)
 
     @jit
