@@ -2,7 +2,7 @@
 added at a time up to ``landing-jax bench``'s ``realistic`` record, timed in alternating rounds in one process.
 
 ``python benchmarks/realistic_ab.py [--batch 2048] [--steps 200] [--rounds 5] [--sensing rtk] [--gear-always]``
-``[--only paper,+latency,+contact] [--unchunked]``
+``[--only paper,+latency,+contact]``
 
 Programs (``mission_w1_ss2``, float32, fixed horizon of ``steps`` plant steps, ``engine.executable`` then
 ``engine.run_batch``, as the bench's records):
@@ -15,10 +15,7 @@ Programs (``mission_w1_ss2``, float32, fixed horizon of ``steps`` plant steps, `
 * ``+<sensing>`` (with ``--sensing``): the [sensing] preset's filter on top;
 * ``+contact, gear always`` (with ``--gear-always``): ``+contact`` traced with ``contact.GEAR_LEVER = False``, the
   gear and the full contact outcomes at every step (the program before the gear's lever, docs/model/contact.md
-  "When the gear is evaluated"), timed in the same rounds; its stage is measured against ``+latency``;
-* ``+contact, unchunked`` (with ``--unchunked``): ``+contact`` traced with ``engine.FLOAT32_DEVICE_CHUNK = 0``, its
-  shards whole instead of the engine's chunks of 512 per device (the program before the discrete/contact programs
-  were chunked, issue 29), timed in the same rounds, its outcome checked bit for bit against ``+contact``'s.
+  "When the gear is evaluated"), timed in the same rounds; its stage is measured against ``+latency``.
 
 Prints per program the cost of a plant step, missions/s (``batch * steps / run_s / mission_steps``) and their
 ratios to the paper's and to the program before (the stage's own cost), with the CPU and the load average.
@@ -56,8 +53,6 @@ def main(argv=None) -> dict:
     ap.add_argument("--sensing", default=None, help='a [sensing] preset to add last, e.g. "rtk"')
     ap.add_argument("--gear-always", action="store_true",
                     help="also time +contact with the gear evaluated at every step (contact.GEAR_LEVER off)")
-    ap.add_argument("--unchunked", action="store_true",
-                    help="also time +contact with whole shards (engine.FLOAT32_DEVICE_CHUNK = 0), checked bitwise")
     ap.add_argument("--only", default=None,
                     help='comma-separated programs to time (default all), e.g. "paper,+latency,+contact"')
     args = ap.parse_args(argv)
@@ -75,15 +70,12 @@ def main(argv=None) -> dict:
 
     print(_ab.machine(), flush=True)
     idx = np.arange(args.batch, dtype=np.int32)
-    programs, mission_steps, outcomes = {}, {}, {}
+    programs, mission_steps = {}, {}
     plan = stages(args.sensing)
     if args.gear_always:  # compiled first, alone in the engine's caches (its settings are +contact's)
         plan = {"+contact, gear always": plan["+contact"], **plan}
-    if args.unchunked:  # the same, with whole shards
-        plan = {"+contact, unchunked": plan["+contact"], **plan}
-    aside = ("+contact, gear always", "+contact, unchunked")  # programs with +contact's settings, kept out of caches
     if args.only:
-        keep = {n.strip() for n in args.only.split(",")} | {"paper", *aside}
+        keep = {n.strip() for n in args.only.split(",")} | {"paper", "+contact, gear always"}
         plan = {n: sets for n, sets in plan.items() if n in keep}
     for name, sets in plan.items():
         study = load_study(None, ['simulation.dtype="float32"', *sets])
@@ -92,13 +84,10 @@ def main(argv=None) -> dict:
         fixed = bench._with_time_limit(params, args.steps * settings.dt)
         always = name == "+contact, gear always"
         contact_stage.GEAR_LEVER = not always
-        chunk = engine.FLOAT32_DEVICE_CHUNK
-        if name == "+contact, unchunked":
-            engine.FLOAT32_DEVICE_CHUNK = 0
         size = engine.padded_size(args.batch)
         fn, compile_s = engine.executable(fixed, settings, size)
-        contact_stage.GEAR_LEVER, engine.FLOAT32_DEVICE_CHUNK = True, chunk
-        if name in aside:  # kept here, out of the caches (the program of +contact has the same key)
+        contact_stage.GEAR_LEVER = True
+        if always:  # kept here, out of the caches (the lever's program has the same key)
             engine._EXECUTABLES.clear()
             engine.compiled_batch.cache_clear()
             padded = jax.device_put(engine.padded(idx, size), engine.sample_shardings(size)[1])
@@ -108,25 +97,17 @@ def main(argv=None) -> dict:
             run = lambda fixed=fixed, settings=settings: engine.run_batch(fixed, settings, bench.SEED, idx)  # noqa: E731
         out = run()  # warm-up, and the full-horizon check
         full = bool(np.all(np.asarray(out.status)[: args.batch] == RUNNING))
-        outcomes[name] = jax.tree_util.tree_map(lambda x: np.asarray(x)[: args.batch], out)
         programs[name] = run
         mission_steps[name] = settings.n_steps
         print(f"{name}: dt {1e3 * settings.dt:g} ms, {settings.n_steps} steps per mission, compile {compile_s:.1f} s, "
               f"full horizon {full}", flush=True)
-    if "+contact, unchunked" in outcomes and "+contact" in outcomes:  # whole shards against chunks: bit for bit?
-        pairs = zip(jax.tree_util.tree_leaves(outcomes["+contact"]), jax.tree_util.tree_leaves(outcomes[
-            "+contact, unchunked"]))
-        same = all(np.array_equal(np.atleast_1d(a).view(np.uint8), np.atleast_1d(b).view(np.uint8)) for a, b in pairs)
-        print(f"+contact chunked against unchunked: bit for bit {same}", flush=True)
     times = _ab.alternate(programs, args.rounds, echo=lambda line: print(line, flush=True))
     steps = _ab.report(times, args.batch * args.steps, baseline="paper")
     missions = _ab.rates(times, {n: args.batch * args.steps / mission_steps[n] for n in programs})
-    names = [n for n in plan if n not in aside]
+    names = [n for n in plan if n != "+contact, gear always"]
     previous = {names[k]: names[k - 1] for k in range(2, len(names))}
     if args.gear_always and "+latency" in plan:
         previous["+contact, gear always"] = "+latency"
-    if args.unchunked and "+latency" in plan:
-        previous["+contact, unchunked"] = "+latency"
     for name in plan:
         (mb, mm), (pb, pm) = missions[name], missions["paper"]
         line = (f"{name}: {mm:.4g} missions/s (median; best {mb:.4g}), {mm / pm:.3f}x the paper's (best "

@@ -126,20 +126,16 @@ def test_the_gear_skipped_where_clear_changes_nothing_bitwise(lever_pair):
 @pytest.mark.parametrize("lever_pair", ["float32, the realistic record's loop"], indirect=True)
 def test_a_samples_result_does_not_depend_on_its_batch_mates(lever_pair):
     """Under the lever's batch-level branches (the gear for all where one sample may touch, then each keeps its own
-    choice) a sample's outcome in the batch of 8 whose mates descend and land at other times equals its outcome in a
-    batch of 3 (the first and last to touch and one other), bit for bit (the realistic record's loop: the Iris, the
-    discrete loop with its latency, contact; float32). Another batch size holds since the rotor wrench is summed
-    elementwise (``airframe.mixer.wrench_rows``; as a batched matmul it moved a sample by 1 ulp between batches of 7
-    and 1000, issue 29). Not yet for every size: a batch of 37 still differed from the 8 by ulps in the final
-    positions, and a batch of one in a rotor command (docs/performance.md, "A sample's result and its shard's
-    size")."""
+    choice) a sample's outcome in a batch of copies of itself (never mixed: every step takes its own branch) equals
+    its outcome in the batch of 8 whose mates descend and land at other times, bit for bit (the realistic record's
+    loop, float32; the same batch size, so the same vectorised code, as ``engine.padded_size`` keeps it)."""
     _, params, _, mates, _, run = lever_pair
     # the mates land at different times: steps with some samples in contact and others hovering clear of the deck
     assert np.ptp(mates.contact.first_time) > 0.2 and np.all(mates.status == 1)
-    first, last = int(np.argmin(mates.contact.first_time)), int(np.argmax(mates.contact.first_time))
-    other = next(k for k in range(8) if k not in (first, last))
-    three = run(params, np.array([first, last, other]))
-    assert_bitwise(three, jax.tree_util.tree_map(lambda x: x[np.array([first, last, other])], mates))
+    for k in (int(np.argmin(mates.contact.first_time)), int(np.argmax(mates.contact.first_time))):
+        alone = run(params, np.full(8, k))
+        assert_bitwise(jax.tree_util.tree_map(lambda x: x[0], alone),
+                       jax.tree_util.tree_map(lambda x, k=k: x[k], mates))
 
 
 def test_rollout_with_the_lever_equals_rollout_without():

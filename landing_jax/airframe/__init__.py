@@ -39,7 +39,6 @@ from landing_jax.airframe.mixer import (
     make_mixer,
     rotor_speed_command,
     wrench_from_thrusts,
-    wrench_rows,
 )
 from landing_jax.airframe.motors import MotorParams, motor_params, motor_step, rotor_thrust
 from landing_jax.airframe.presets import PRESETS, VehicleParams, check_vehicle, is_ideal, vehicle_preset
@@ -70,5 +69,4 @@ __all__ = [
     "rotor_thrust",
     "vehicle_preset",
     "wrench_from_thrusts",
-    "wrench_rows",
 ]

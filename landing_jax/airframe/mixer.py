@@ -139,28 +139,9 @@ def allocate(mixer: Mixer, wrench: Array) -> Array:
     return jnp.clip(base + yaw * yaw_dir, low, high)  # the clip removes rounding only
 
 
-def wrench_rows(mixer: Mixer, thrusts: Array) -> tuple[Array, Array, Array, Array]:
-    """``(F_total, tau_x, tau_y, tau_z)``, four () (N, N m), produced by rotor thrusts (n,) N: the allocation
-    matrix's rows applied as elementwise products summed rotor by rotor in a fixed order,
-    ``((A_k0 T_0 + A_k1 T_1) + A_k2 T_2) + ...``.
-
-    Not ``allocation @ thrusts``: under ``vmap`` that is a ``(B, n) x (n, 4)`` matrix product, which XLA:CPU hands
-    to a library kernel (YNNPACK) whose summation order depends on the batch size B, so a sample's wrench, and its
-    trajectory, changed with its shard's size by 1 float32 ulp (issue 29, docs/performance.md "A sample's result
-    and its shard's size"). Elementwise, every sample's arithmetic is the same at any batch size."""
-    a = mixer.allocation
-    rows = []
-    for k in range(4):
-        total = a[k, 0] * thrusts[0]
-        for i in range(1, a.shape[1]):
-            total = total + a[k, i] * thrusts[i]
-        rows.append(total)
-    return tuple(rows)
-
-
 def wrench_from_thrusts(mixer: Mixer, thrusts: Array) -> Array:
-    """(4,) ``[F_total, tau_x, tau_y, tau_z]`` (N, N m) produced by rotor thrusts (n,) N (``wrench_rows``)."""
-    return jnp.stack(wrench_rows(mixer, thrusts))
+    """(4,) ``[F_total, tau_x, tau_y, tau_z]`` (N, N m) produced by rotor thrusts (n,) N."""
+    return mixer.allocation @ thrusts
 
 
 def rotor_speed_command(mixer: Mixer, thrusts: Array) -> Array:

@@ -15,7 +15,7 @@
 
 from __future__ import annotations
 
-from landing_jax.airframe.mixer import wrench_rows
+from landing_jax.airframe.mixer import wrench_from_thrusts
 from landing_jax.airframe.motors import motor_step, rotor_thrust
 from landing_jax.closed_loop.state import Settings
 from landing_jax.physics.rotations import Vec3
@@ -29,9 +29,8 @@ def flow(settings: Settings, s: dict) -> dict:
         # the lag's closed form at the stage time: motor_step over the time elapsed since the step's start
         speeds = motor_step(s["rotors0"], s["applied"], airframe.motors, s["t"] - s["t0"])
         thrusts = rotor_thrust(speeds, airframe.motors)
-        # the allocation's rows elementwise (not a matrix product: a sample's result must not depend on its batch)
-        thrust, tau_x, tau_y, tau_z = wrench_rows(airframe.mixer, thrusts)
-        return {"thrust": thrust, "torque": Vec3(tau_x, tau_y, tau_z), "rotor_thrust": thrusts}
+        wrench = wrench_from_thrusts(airframe.mixer, thrusts)
+        return {"thrust": wrench[0], "torque": Vec3(wrench[1], wrench[2], wrench[3]), "rotor_thrust": thrusts}
     if settings.discrete:
         w = s["applied"]
         return {"thrust": w[0], "torque": Vec3(w[1], w[2], w[3])}

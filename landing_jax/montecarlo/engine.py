@@ -47,9 +47,7 @@ FLOAT64_DEVICE_CHUNK = 256
 # (1024 per device, the bench's record; issue 29, docs/performance.md): 1.26x best / 1.36x median (7 rounds, each
 # faster), 256 no better than 512. A shard of 512 or fewer (the default sweep's chunks of 1000 samples: 512 per
 # device) keeps its program unchanged. Only for the continuous loop (not ``Settings.discrete`` or ``contact``): the
-# bench's realistic record (discrete controller, contact) chunked moved landings by up to 1.8 mm and ran 0.93x; with
-# the rotor wrench summed elementwise (``airframe.mixer.wrench_rows``) it is still not bit for bit and ran 0.93x
-# (median, 3 rounds, load 5.3-5.6; docs/performance.md "A sample's result and its shard's size").
+# bench's realistic record (discrete controller, contact) chunked moved landings by up to 1.8 mm and ran 0.93x.
 # Read when a program is traced.
 FLOAT32_DEVICE_CHUNK = 512
 
@@ -145,7 +143,7 @@ def device_chunk(settings: Settings) -> int:
     (``FLOAT32_DEVICE_CHUNK``) for a float64 (float32) program. Read when a program is traced."""
     if settings.dtype == "float64":
         return FLOAT64_DEVICE_CHUNK
-    # the continuous loop only: the discrete/contact program is not bit for bit in chunks (issue 29)
+    # the continuous loop only: the discrete/contact program's landings moved with chunks (issue 29)
     return 0 if settings.discrete or settings.contact else FLOAT32_DEVICE_CHUNK
 
 
